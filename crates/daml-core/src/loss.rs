@@ -1,0 +1,37 @@
+//! The [`AdaptationLoss`] trait: the objective of the inner (adaptation) step.
+
+use burn_tensor::{backend::Backend, Tensor};
+
+use crate::{ParamSet, ParamSpec, Result};
+
+/// What an adaptation loss sees of a policy run on the inner demo.
+#[derive(Debug, Clone)]
+pub struct LossInput<B: Backend> {
+    /// Feature points `[N, T, F]`.
+    pub features: Tensor<B, 3>,
+    /// Last hidden layer `[N, T, H]`.
+    pub hidden: Tensor<B, 3>,
+    /// Behavioural-cloning loss per demo `[N]`, present only when the inner demo has
+    /// actions (MIL with robot demos); learned losses ignore it.
+    pub behaviour_cloning: Option<Tensor<B, 1>>,
+}
+
+/// A (learned or fixed) objective over policy activations of one demo per task.
+///
+/// Its parameters psi are meta-learned together with the policy initialisation; a fixed
+/// loss declares no parameters. Implement generically over `B` like [`crate::Policy`].
+pub trait AdaptationLoss<B: Backend> {
+    /// Registry name (`temporal`, `linear`, `bc`, ...).
+    fn name(&self) -> &str;
+
+    /// The loss parameters psi (empty for a fixed loss).
+    fn param_specs(&self) -> &[ParamSpec];
+
+    /// The loss per task `[N]`; `psi` has shared rows (`R = 1`).
+    fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> Result<Tensor<B, 1>>;
+
+    /// Whether the loss needs the inner demo's actions (behavioural cloning).
+    fn needs_actions(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,107 @@
+//! The [`Policy`] trait and the tensors that flow through it.
+//!
+//! Shapes use `N` for tasks (the meta-batch), `T` for time steps of a demo and `R` for
+//! the parameter rows (`1` shared or `N` per task, see [`crate::ParamSet`]).
+
+use burn_tensor::{backend::Backend, Tensor};
+
+use crate::{ParamSet, ParamSpec, Result};
+
+/// Observations of `N` demos of `T` steps.
+#[derive(Debug, Clone)]
+pub struct Observations<B: Backend> {
+    /// RGB frames `[N, T, 3, H, W]`, values in `[0, 1]`.
+    pub rgb: Tensor<B, 5>,
+    /// Depth frames `[N, T, 1, H, W]` where the scene is RGB-D.
+    pub depth: Option<Tensor<B, 5>>,
+    /// Robot state `[N, T, S]` (zeros for human demos).
+    pub state: Tensor<B, 3>,
+}
+
+impl<B: Backend> Observations<B> {
+    /// `(N, T)`.
+    pub fn batch_dims(&self) -> (usize, usize) {
+        let [n, t, ..] = self.rgb.dims();
+        (n, t)
+    }
+}
+
+/// The distribution over the continuous action.
+#[derive(Debug, Clone)]
+pub enum ActionDistribution<B: Backend> {
+    /// A point prediction `[N, T, A]` trained by regression.
+    Regression {
+        /// Predicted action `[N, T, A]`.
+        mean: Tensor<B, 3>,
+    },
+    /// A mixture density network with `M` isotropic-per-dimension Gaussian modes.
+    Mixture {
+        /// Unnormalised log mixture weights `[N, T, M]`.
+        logits: Tensor<B, 3>,
+        /// Mode means `[N, T, M, A]`.
+        means: Tensor<B, 4>,
+        /// Mode log standard deviations `[N, T, M, A]`.
+        log_stds: Tensor<B, 4>,
+    },
+}
+
+/// Everything a policy computes for `N` demos of `T` steps.
+#[derive(Debug, Clone)]
+pub struct PolicyOutput<B: Backend> {
+    /// Feature points `f` from the spatial soft-argmax `[N, T, F]`.
+    pub features: Tensor<B, 3>,
+    /// Last hidden layer `h` `[N, T, H]`.
+    pub hidden: Tensor<B, 3>,
+    /// The continuous action distribution.
+    pub action: ActionDistribution<B>,
+    /// Gripper close logit `[N, T, 1]`, where the policy has a gripper head.
+    pub gripper_logit: Option<Tensor<B, 3>>,
+    /// Auxiliary gripper-pose predictions `[N, T, P]` (final pose first, then contact pose).
+    pub poses: Vec<Tensor<B, 3>>,
+}
+
+/// Supervision from robot demos.
+#[derive(Debug, Clone)]
+pub struct Targets<B: Backend> {
+    /// Actions `[N, T, A]`.
+    pub actions: Tensor<B, 3>,
+    /// Gripper command `[N, T, 1]` (1 = close), where recorded.
+    pub gripper: Option<Tensor<B, 3>>,
+    /// Gripper poses `[N, P]` in the order of [`PolicyOutput::poses`].
+    pub poses: Vec<Tensor<B, 2>>,
+}
+
+/// A policy written functionally: the architecture lives in `self`, the parameters are
+/// passed to [`Policy::forward`]. Implement it generically (`impl<B: Backend> Policy<B>`)
+/// so the meta-learner can run it on both levels of nested autodiff.
+pub trait Policy<B: Backend> {
+    /// The parameters this policy needs, in a fixed order.
+    fn param_specs(&self) -> &[ParamSpec];
+
+    /// Maps observations to activations and the action distribution.
+    ///
+    /// `params` rows are either `1` (shared) or `N` (one row per demo of `obs`).
+    fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B>;
+
+    /// Behavioural-cloning loss per demo `[N]` (negative log-likelihood or regression
+    /// loss, plus gripper cross-entropy), averaged over time.
+    fn behaviour_cloning_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1>;
+
+    /// Auxiliary pose loss per demo `[N]` (zero-sized policies return zeros). Part of the
+    /// meta-objective only; never used by the inner step.
+    fn auxiliary_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1> {
+        let [n, ..] = output.hidden.dims();
+        let mut total = Tensor::zeros([n], &output.hidden.device());
+        for (pred, target) in output.poses.iter().zip(&targets.poses) {
+            let [_, t, p] = pred.dims();
+            let target: Tensor<B, 3> = target.clone().reshape([n, 1, p]);
+            let err = (pred.clone() - target).powi_scalar(2).sum_dim(2).sum_dim(1).reshape([n]);
+            total = total + err.div_scalar((t * p) as f32);
+        }
+        total
+    }
+
+    /// Picks one action per demo and step from the distribution: the regression mean, or
+    /// for a mixture the most probable of `samples` draws. Returns `[N * T * A]` values.
+    fn select_actions(&self, output: &PolicyOutput<B>, samples: usize, seed: u64) -> Result<Vec<f32>>;
+}

@@ -1,0 +1,2 @@
+//! `paper_repro`: the one binary of the DAML reproduction.
+fn main() {}
