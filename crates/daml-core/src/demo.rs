@@ -146,6 +146,16 @@ pub struct DemoMeta {
     pub background: u32,
     /// Seed the demo was generated from.
     pub seed: u64,
+    /// Robot whose task and camera the demo belongs to (`pr2`, `sawyer`); also set for
+    /// human demos, which are recorded for one robot's scene.
+    #[serde(default)]
+    pub robot: String,
+    /// Object-library ids of the task: the target first, then the distractors.
+    #[serde(default)]
+    pub objects: Vec<u32>,
+    /// What generated the demo, with its version (for example `daml-sim 0.1.0`).
+    #[serde(default)]
+    pub generator: String,
 }
 
 /// A demonstration by a human: frames only, no actions and no robot state.

@@ -1,0 +1,621 @@
+//! Domain-adaptive meta-learning (Algorithms 1 and 2 of the paper).
+
+use std::sync::Arc;
+
+use burn_autodiff::Autodiff;
+use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor, TensorData};
+use daml_core::{
+    Action, AdaptationLoss, AdaptedPolicy, CoreError, HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats,
+    Observations, ParamSet, ParamSpec, ParamValues, Policy, Targets,
+};
+use daml_losses::{builtin_losses, LossSpec, NestedLoss};
+use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::{Adam, AdamConfig, AdamState, LearnerError, NestedPolicy};
+
+/// Which adaptation loss to use, by registry name, with its own options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossSelection {
+    /// Registry name (`temporal`, `linear`, `bc`, or a user-registered loss).
+    pub name: String,
+    /// The loss's options (omitted: its defaults).
+    #[serde(default)]
+    pub options: serde_json::Value,
+}
+
+impl Default for LossSelection {
+    fn default() -> Self {
+        LossSelection { name: "temporal".into(), options: serde_json::Value::Null }
+    }
+}
+
+/// DAML hyper-parameters. Defaults are the `small` preset of the JAX reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DamlConfig {
+    /// The policy architecture.
+    pub policy: PolicyConfig,
+    /// The adaptation loss.
+    pub loss: LossSelection,
+    /// Inner gradient steps K (paper: 5 for the PR2 experiments; reference: 1).
+    pub inner_steps: usize,
+    /// Inner step size alpha (paper: 0.01 placing, 0.005 pushing and pick-and-place).
+    pub inner_lr: f32,
+    /// Meta-learn alpha (a scalar) together with theta and psi.
+    pub learn_inner_lr: bool,
+    /// Clip inner gradients elementwise to `[-c, c]` (paper: 30; `null` disables).
+    pub inner_grad_clip: Option<f32>,
+    /// Weight of the auxiliary gripper-pose loss in the meta-objective.
+    pub aux_weight: f32,
+    /// Keep psi at its initial value (an ablation: only theta is meta-learned).
+    pub freeze_loss: bool,
+    /// The outer optimiser.
+    pub adam: AdamConfig,
+    /// Seed of the parameter initialisation and of test-time action sampling.
+    pub seed: u64,
+}
+
+impl Default for DamlConfig {
+    fn default() -> Self {
+        DamlConfig {
+            policy: PolicyConfig::small(),
+            loss: LossSelection::default(),
+            inner_steps: 1,
+            inner_lr: 0.01,
+            learn_inner_lr: false,
+            inner_grad_clip: Some(30.0),
+            aux_weight: 1.0,
+            freeze_loss: false,
+            adam: AdamConfig::default(),
+            seed: 0,
+        }
+    }
+}
+
+impl DamlConfig {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<(), LearnerError> {
+        self.policy.validate()?;
+        if self.inner_steps == 0 {
+            return Err(LearnerError::Config("inner_steps must be at least 1".into()));
+        }
+        if !(self.inner_lr.is_finite() && self.inner_lr > 0.0) {
+            return Err(LearnerError::Config(format!("inner_lr must be positive, got {}", self.inner_lr)));
+        }
+        if let Some(c) = self.inner_grad_clip {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(LearnerError::Config(format!("inner_grad_clip must be positive, got {c}")));
+            }
+        }
+        if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
+            return Err(LearnerError::Config(format!("adam.lr must be positive, got {}", self.adam.lr)));
+        }
+        Ok(())
+    }
+}
+
+/// Everything needed to resume or reuse a meta-trained learner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DamlState {
+    /// The config it was trained with.
+    pub config: DamlConfig,
+    /// Policy initialisation theta.
+    pub theta: ParamValues,
+    /// Loss parameters psi.
+    pub psi: ParamValues,
+    /// Inner step size alpha.
+    pub inner_lr: f32,
+    /// Optimiser state.
+    pub adam: AdamState,
+    /// Meta-training steps taken.
+    pub step: u64,
+}
+
+/// Meta-gradients of one batch, before the optimiser step.
+#[derive(Debug, Clone)]
+pub struct MetaGradients<B: Backend> {
+    /// The losses of the batch.
+    pub stats: MetaStepStats,
+    /// d meta-loss / d theta, one `[1, numel]` tensor per policy parameter.
+    pub theta: Vec<Tensor<B, 2>>,
+    /// d meta-loss / d psi.
+    pub psi: Vec<Tensor<B, 2>>,
+    /// d meta-loss / d alpha, when alpha is learned.
+    pub inner_lr: Option<Tensor<B, 2>>,
+}
+
+/// The DAML meta-learner over a base backend `B` (e.g. `NdArray`).
+pub struct Daml<B: Backend, P: NestedPolicy<B> = ConvPolicy> {
+    config: DamlConfig,
+    policy: P,
+    loss: Box<dyn NestedLoss<B>>,
+    theta_specs: Arc<[ParamSpec]>,
+    psi_specs: Arc<[ParamSpec]>,
+    /// theta, psi and (when learned) alpha, in that order, each `[1, numel]`.
+    params: Vec<Tensor<B, 2>>,
+    adam: Adam<B>,
+    step: u64,
+    device: B::Device,
+}
+
+/// The step size, fixed or a tracked scalar.
+enum StepSize<B: Backend> {
+    Fixed(f32),
+    Learned(Tensor<B, 2>),
+}
+
+/// The inner loop (used by meta-training on `AB = Autodiff<Autodiff<B>>` and by
+/// adaptation/validation on `AB = Autodiff<B>`): K steps of
+/// `phi <- phi - alpha * clip(grad_phi L_psi(phi, demo))` from `theta`.
+///
+/// `theta` has shared rows; the adapted parameters of the result have one row per demo
+/// of `obs` (`[N, numel]`), the others stay shared. Returns the adapted set and the mean
+/// inner loss before the first step.
+#[allow(clippy::too_many_arguments)]
+fn inner_adapt<AB, P>(
+    policy: &P,
+    loss: &dyn AdaptationLoss<AB>,
+    theta: &ParamSet<AB::InnerBackend>,
+    psi: &ParamSet<AB::InnerBackend>,
+    alpha: &StepSize<AB::InnerBackend>,
+    obs: &Observations<AB::InnerBackend>,
+    targets: Option<&Targets<AB::InnerBackend>>,
+    steps: usize,
+    clip: Option<f32>,
+) -> daml_core::Result<(ParamSet<AB::InnerBackend>, f64)>
+where
+    AB: AutodiffBackend,
+    P: Policy<AB>,
+{
+    let (n, _) = obs.batch_dims();
+    let lift5 = |t: &Tensor<AB::InnerBackend, 5>| Tensor::<AB, 5>::from_inner(t.clone());
+    let obs_ab = Observations { rgb: lift5(&obs.rgb), depth: obs.depth.as_ref().map(lift5), state: Tensor::from_inner(obs.state.clone()) };
+    let targets_ab = targets.map(|t| Targets {
+        actions: Tensor::from_inner(t.actions.clone()),
+        gripper: t.gripper.clone().map(Tensor::from_inner),
+        poses: t.poses.iter().cloned().map(Tensor::from_inner).collect(),
+    });
+    let psi_ab = psi.map(|_, t| Tensor::<AB, 2>::from_inner(t));
+    let specs = theta.specs().clone();
+    let mut phi: Vec<Tensor<AB::InnerBackend, 2>> = theta
+        .tensors()
+        .iter()
+        .zip(specs.iter())
+        .map(|(t, s)| if s.adapt && t.dims()[0] == 1 && n > 1 { t.clone().repeat_dim(0, n) } else { t.clone() })
+        .collect();
+    let mut first_loss = f64::NAN;
+    for k in 0..steps {
+        let lifted = ParamSet::new(
+            specs.clone(),
+            phi.iter().zip(specs.iter()).map(|(t, s)| {
+                let t = Tensor::<AB, 2>::from_inner(t.clone());
+                if s.adapt { t.require_grad() } else { t }
+            }).collect(),
+        );
+        let out = policy.forward(&lifted, &obs_ab);
+        let behaviour_cloning = match (&targets_ab, loss.needs_actions()) {
+            (Some(t), true) => Some(policy.behaviour_cloning_loss(&out, t)),
+            _ => None,
+        };
+        let l = loss.loss(&psi_ab, &LossInput { features: out.features, hidden: out.hidden, behaviour_cloning })?;
+        let total = l.sum();
+        if k == 0 {
+            first_loss = total.clone().inner().into_scalar().elem::<f64>() / n as f64;
+            if !first_loss.is_finite() {
+                return Err(CoreError::NonFinite { what: format!("inner adaptation loss '{}'", loss.name()), value: first_loss });
+            }
+        }
+        let grads = total.backward();
+        for (i, s) in specs.iter().enumerate() {
+            if !s.adapt {
+                continue;
+            }
+            // A parameter the loss does not reach (e.g. the action head) has no gradient.
+            if let Some(g) = lifted.tensors()[i].grad(&grads) {
+                let g = match clip {
+                    Some(c) => g.clamp(-c, c),
+                    None => g,
+                };
+                let step = match alpha {
+                    StepSize::Fixed(a) => g.mul_scalar(*a),
+                    StepSize::Learned(a) => g * a.clone(),
+                };
+                phi[i] = phi[i].clone() - step;
+            }
+        }
+    }
+    Ok((ParamSet::new(specs, phi), first_loss))
+}
+
+use burn_tensor::ElementConversion;
+
+type Inner<B> = Autodiff<B>;
+type Outer<B> = Autodiff<Autodiff<B>>;
+
+impl<B: Backend> Daml<B, ConvPolicy> {
+    /// Builds DAML with the paper's [`ConvPolicy`] and a loss from the built-in registry.
+    pub fn new(config: DamlConfig, device: &B::Device) -> Result<Self, LearnerError> {
+        config.validate()?;
+        let policy = ConvPolicy::new(config.policy.clone())?;
+        let registry = builtin_losses::<B>();
+        let ctor = registry.get(&config.loss.name)?;
+        let loss = ctor(&LossSpec { feature_dim: config.policy.feature_dim(), hidden_dim: config.policy.hidden_dim(), options: &config.loss.options })?;
+        let theta = policy.init_values(config.seed)?;
+        Self::with_parts(config, policy, loss, theta, device)
+    }
+
+    /// Restores a learner from a checkpointed state.
+    pub fn from_state(state: &DamlState, device: &B::Device) -> Result<Self, LearnerError> {
+        let mut learner = Self::new(state.config.clone(), device)?;
+        learner.load_state(state)?;
+        Ok(learner)
+    }
+}
+
+impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
+    /// Builds DAML from a policy, a loss and initial policy values (for custom plugins).
+    pub fn with_parts(config: DamlConfig, policy: P, loss: Box<dyn NestedLoss<B>>, theta: ParamValues, device: &B::Device) -> Result<Self, LearnerError> {
+        config.validate()?;
+        let theta_specs: Arc<[ParamSpec]> = Policy::<B>::param_specs(&policy).to_vec().into();
+        theta.check_specs(&theta_specs, "policy initialisation")?;
+        theta.validate()?;
+        let psi_specs: Arc<[ParamSpec]> = AdaptationLoss::<B>::param_specs(&*loss).to_vec().into();
+        let psi = ParamValues::init(&psi_specs, config.seed.wrapping_add(1));
+        let mut params: Vec<Tensor<B, 2>> = theta.to_param_set::<B>(device).into_tensors();
+        params.extend(psi.to_param_set::<B>(device).into_tensors());
+        if config.learn_inner_lr {
+            params.push(Tensor::from_data(TensorData::new(vec![config.inner_lr], [1, 1]), device));
+        }
+        let adam = Adam::new(config.adam, &params);
+        Ok(Daml { config, policy, loss, theta_specs, psi_specs, params, adam, step: 0, device: device.clone() })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &DamlConfig {
+        &self.config
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// Meta-training steps taken.
+    pub fn steps_taken(&self) -> u64 {
+        self.step
+    }
+
+    /// The raw parameter tensors: theta, then psi, then alpha when learned (for tests and
+    /// tools that perturb or inspect them).
+    pub fn params_mut(&mut self) -> &mut [Tensor<B, 2>] {
+        &mut self.params
+    }
+
+    /// Number of theta tensors (the first entries of [`Daml::params_mut`]).
+    pub fn theta_len(&self) -> usize {
+        self.theta_specs.len()
+    }
+
+    fn split<BB: Backend>(&self, all: Vec<Tensor<BB, 2>>) -> (ParamSet<BB>, ParamSet<BB>, Option<Tensor<BB, 2>>) {
+        let mut it = all.into_iter();
+        let theta = (&mut it).take(self.theta_specs.len()).collect();
+        let psi = (&mut it).take(self.psi_specs.len()).collect();
+        (ParamSet::new(self.theta_specs.clone(), theta), ParamSet::new(self.psi_specs.clone(), psi), it.next())
+    }
+
+    fn step_size<BB: Backend>(&self, learned: Option<Tensor<BB, 2>>) -> StepSize<BB> {
+        match learned {
+            Some(a) => StepSize::Learned(a),
+            None => StepSize::Fixed(self.config.inner_lr),
+        }
+    }
+
+    /// The inner demos' observations and (for losses that need actions) targets.
+    fn inner_data<BB: Backend<Device = B::Device>>(&self, batch: &MetaBatch) -> daml_core::Result<(Observations<BB>, Option<Targets<BB>>)> {
+        if AdaptationLoss::<B>::needs_actions(&*self.loss) {
+            let demos = batch.inner_robot_demos().ok_or_else(|| {
+                CoreError::Unsupported(format!("adaptation loss '{}' needs inner demos with actions", AdaptationLoss::<B>::name(&*self.loss)))
+            })?;
+            Ok((daml_core::robot_observations(&demos, &self.device), Some(daml_core::robot_targets(&demos, &self.device))))
+        } else {
+            Ok((batch.human_observations(self.config.policy.state_dim, &self.device), None))
+        }
+    }
+
+    fn outer_loss<BB: Backend<Device = B::Device>>(&self, phi: &ParamSet<BB>, batch: &MetaBatch) -> (Tensor<BB, 1>, Tensor<BB, 1>, Tensor<BB, 1>)
+    where
+        P: Policy<BB>,
+    {
+        let obs = batch.robot_observations::<BB>(&self.device);
+        let targets = batch.robot_targets::<BB>(&self.device);
+        let out = self.policy.forward(phi, &obs);
+        let bc = self.policy.behaviour_cloning_loss(&out, &targets).mean();
+        let aux = self.policy.auxiliary_loss(&out, &targets).mean();
+        let meta = bc.clone() + aux.clone().mul_scalar(self.config.aux_weight);
+        (meta, bc, aux)
+    }
+
+    fn check_batch(&self, batch: &MetaBatch) -> daml_core::Result<()> {
+        batch.validate()?;
+        let p = &self.config.policy;
+        let first = &batch.tasks[0];
+        let expect = [
+            ("frame height", p.image_height, first.robot.frames.height),
+            ("frame width", p.image_width, first.robot.frames.width),
+            ("robot state dim", p.state_dim, first.robot.states.dim),
+            ("robot action dim", p.action_dim, first.robot.actions.dim),
+        ];
+        for (what, want, got) in expect {
+            if want != got {
+                return Err(CoreError::shape(format!("meta-batch {what}"), want, got));
+            }
+        }
+        if p.depth != first.robot.depth.is_some() || p.depth != first.human.depth.is_some() {
+            return Err(CoreError::shape("meta-batch depth frames", if p.depth { "present" } else { "absent" }, "the opposite"));
+        }
+        if p.gripper && first.robot.gripper.is_empty() {
+            return Err(CoreError::shape("meta-batch gripper commands", "present (the policy has a gripper head)", "absent"));
+        }
+        if first.robot.final_pose.len() != p.pose_dim && !p.aux_poses.is_empty() {
+            return Err(CoreError::shape("meta-batch final pose", p.pose_dim, first.robot.final_pose.len()));
+        }
+        Ok(())
+    }
+
+    /// The meta-loss of a batch and its exact second-order gradients, without updating.
+    pub fn meta_gradients(&self, batch: &MetaBatch) -> daml_core::Result<MetaGradients<B>> {
+        self.check_batch(batch)?;
+        let tracked: Vec<Tensor<Inner<B>, 2>> = self.params.iter().map(|p| Tensor::from_inner(p.clone()).require_grad()).collect();
+        let (theta, psi, alpha) = self.split(tracked.clone());
+        let (obs, targets) = self.inner_data::<Inner<B>>(batch)?;
+        let (phi, inner_loss) = inner_adapt::<Outer<B>, P>(
+            &self.policy,
+            &*self.loss,
+            &theta,
+            &psi,
+            &self.step_size(alpha),
+            &obs,
+            targets.as_ref(),
+            self.config.inner_steps,
+            self.config.inner_grad_clip,
+        )?;
+        let (meta, bc, aux) = self.outer_loss(&phi, batch);
+        let stats = MetaStepStats {
+            meta_loss: meta.clone().into_scalar().elem::<f64>(),
+            bc_loss: bc.into_scalar().elem::<f64>(),
+            aux_loss: aux.into_scalar().elem::<f64>(),
+            inner_loss,
+        };
+        if !stats.meta_loss.is_finite() {
+            return Err(CoreError::NonFinite { what: "meta-loss".into(), value: stats.meta_loss });
+        }
+        let grads = meta.backward();
+        let mut all: Vec<Tensor<B, 2>> =
+            tracked.iter().map(|t| t.grad(&grads).unwrap_or_else(|| Tensor::zeros(t.dims(), &self.device))).collect();
+        if self.config.freeze_loss {
+            for g in &mut all[self.theta_specs.len()..self.theta_specs.len() + self.psi_specs.len()] {
+                *g = g.zeros_like();
+            }
+        }
+        let (theta, psi, alpha) = self.split(all);
+        Ok(MetaGradients { stats, theta: theta.into_tensors(), psi: psi.into_tensors(), inner_lr: alpha })
+    }
+
+    /// Applies one Adam step with the given gradients; non-finite gradients are refused
+    /// and leave the parameters untouched.
+    pub fn apply(&mut self, grads: MetaGradients<B>) -> daml_core::Result<()> {
+        let mut all = grads.theta;
+        let psi_start = all.len();
+        all.extend(grads.psi);
+        all.extend(grads.inner_lr);
+        let total: f64 = all.iter().map(|g| g.clone().powi_scalar(2).sum().into_scalar().elem::<f64>()).sum();
+        if !total.is_finite() {
+            return Err(CoreError::NonFinite { what: "meta-gradient norm".into(), value: total });
+        }
+        let frozen: Vec<Tensor<B, 2>> = if self.config.freeze_loss { self.params[psi_start..psi_start + self.psi_specs.len()].to_vec() } else { Vec::new() };
+        self.adam.step(&mut self.params, all);
+        for (i, p) in frozen.into_iter().enumerate() {
+            self.params[psi_start + i] = p;
+        }
+        if self.config.learn_inner_lr {
+            // alpha stays positive.
+            let last = self.params.len() - 1;
+            self.params[last] = self.params[last].clone().clamp_min(1e-6);
+        }
+        self.step += 1;
+        Ok(())
+    }
+
+    /// The learner's current parameters and optimiser state.
+    pub fn state(&self) -> DamlState {
+        let (theta, psi, alpha) = self.split(self.params.clone());
+        DamlState {
+            config: self.config.clone(),
+            theta: theta.to_values(),
+            psi: psi.to_values(),
+            inner_lr: alpha.map_or(self.config.inner_lr, |a| a.into_scalar().elem::<f32>()),
+            adam: self.adam.state(),
+            step: self.step,
+        }
+    }
+
+    /// Replaces parameters and optimiser state with a checkpointed state.
+    pub fn load_state(&mut self, state: &DamlState) -> Result<(), LearnerError> {
+        state.theta.check_specs(&self.theta_specs, "checkpoint theta")?;
+        state.psi.check_specs(&self.psi_specs, "checkpoint psi")?;
+        state.theta.validate()?;
+        state.psi.validate()?;
+        let mut params = state.theta.to_param_set::<B>(&self.device).into_tensors();
+        params.extend(state.psi.to_param_set::<B>(&self.device).into_tensors());
+        if self.config.learn_inner_lr {
+            params.push(Tensor::from_data(TensorData::new(vec![state.inner_lr], [1, 1]), &self.device));
+        }
+        self.adam = Adam::from_state(self.config.adam, &state.adam, &params)
+            .ok_or_else(|| LearnerError::Config("checkpoint optimiser state does not fit the parameters".into()))?;
+        self.params = params;
+        self.step = state.step;
+        Ok(())
+    }
+
+    /// The policy parameters adapted to a batch of inner demos (one row per task), on `B`.
+    pub fn adapt_batch(&self, batch: &MetaBatch) -> daml_core::Result<ParamSet<B>> {
+        let (theta, psi, alpha) = self.split(self.params.clone());
+        let (obs, targets) = self.inner_data::<B>(batch)?;
+        let (phi, _) = inner_adapt::<Inner<B>, P>(
+            &self.policy,
+            &*self.loss,
+            &theta,
+            &psi,
+            &self.step_size(alpha),
+            &obs,
+            targets.as_ref(),
+            self.config.inner_steps,
+            self.config.inner_grad_clip,
+        )?;
+        Ok(phi)
+    }
+
+    /// The meta-objective of a batch evaluated with given policy parameters (rows 1 or N),
+    /// e.g. the unadapted theta as a baseline.
+    pub fn outer_objective(&self, phi: &ParamSet<B>, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
+        self.check_batch(batch)?;
+        let (meta, bc, aux) = self.outer_loss(phi, batch);
+        Ok(MetaStepStats {
+            meta_loss: meta.into_scalar().elem::<f64>(),
+            bc_loss: bc.into_scalar().elem::<f64>(),
+            aux_loss: aux.into_scalar().elem::<f64>(),
+            inner_loss: f64::NAN,
+        })
+    }
+
+    /// The unadapted initialisation theta (shared rows).
+    pub fn theta(&self) -> ParamSet<B> {
+        self.split(self.params.clone()).0
+    }
+}
+
+impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
+    type Adapted = AdaptedDaml<B, P>;
+
+    fn name(&self) -> &str {
+        "daml"
+    }
+
+    fn meta_train_step(&mut self, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
+        let grads = self.meta_gradients(batch)?;
+        let stats = grads.stats.clone();
+        self.apply(grads)?;
+        Ok(stats)
+    }
+
+    fn evaluate(&self, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
+        self.check_batch(batch)?;
+        let (theta, psi, alpha) = self.split(self.params.clone());
+        let (obs, targets) = self.inner_data::<B>(batch)?;
+        let (phi, inner_loss) = inner_adapt::<Inner<B>, P>(
+            &self.policy,
+            &*self.loss,
+            &theta,
+            &psi,
+            &self.step_size(alpha),
+            &obs,
+            targets.as_ref(),
+            self.config.inner_steps,
+            self.config.inner_grad_clip,
+        )?;
+        let mut stats = self.outer_objective(&phi, batch)?;
+        stats.inner_loss = inner_loss;
+        Ok(stats)
+    }
+
+    fn adapt(&self, demo: &HumanDemo) -> daml_core::Result<Self::Adapted> {
+        if AdaptationLoss::<B>::needs_actions(&*self.loss) {
+            return Err(CoreError::Unsupported(format!(
+                "adaptation loss '{}' needs a demo with actions, not a human video",
+                AdaptationLoss::<B>::name(&*self.loss)
+            )));
+        }
+        demo.validate()?;
+        let p = &self.config.policy;
+        if demo.frames.height != p.image_height || demo.frames.width != p.image_width || demo.frames.channels != 3 {
+            return Err(CoreError::shape("human demo frames", format!("[T, 3, {}, {}]", p.image_height, p.image_width), format!("{:?}", demo.frames.frame_shape())));
+        }
+        if p.depth != demo.depth.is_some() {
+            return Err(CoreError::shape("human demo depth", if p.depth { "present" } else { "absent" }, "the opposite"));
+        }
+        let (theta, psi, alpha) = self.split(self.params.clone());
+        let t = demo.frames.t;
+        let to5 = |f: &daml_core::Frames| Tensor::<B, 5>::from_data(TensorData::new(f.data.clone(), [1, t, f.channels, f.height, f.width]), &self.device);
+        let obs = Observations { rgb: to5(&demo.frames), depth: demo.depth.as_ref().map(to5), state: Tensor::zeros([1, t, p.state_dim], &self.device) };
+        let (phi, _) = inner_adapt::<Inner<B>, P>(
+            &self.policy,
+            &*self.loss,
+            &theta,
+            &psi,
+            &self.step_size(alpha),
+            &obs,
+            None,
+            self.config.inner_steps,
+            self.config.inner_grad_clip,
+        )?;
+        let samples = match p.action_head {
+            ActionHeadConfig::Mixture { test_samples, .. } => test_samples,
+            ActionHeadConfig::Regression { .. } => 1,
+        };
+        Ok(AdaptedDaml { policy: self.policy.clone(), phi, config: p.clone(), samples, seed: self.config.seed, calls: 0, device: self.device.clone() })
+    }
+}
+
+/// A policy adapted by DAML to one task: `phi` plus the architecture.
+pub struct AdaptedDaml<B: Backend, P> {
+    policy: P,
+    phi: ParamSet<B>,
+    config: PolicyConfig,
+    samples: usize,
+    seed: u64,
+    calls: u64,
+    device: B::Device,
+}
+
+impl<B: Backend, P: Policy<B>> AdaptedDaml<B, P> {
+    /// The adapted parameters.
+    pub fn params(&self) -> &ParamSet<B> {
+        &self.phi
+    }
+}
+
+impl<B: Backend, P: Policy<B>> AdaptedPolicy for AdaptedDaml<B, P> {
+    fn act(&mut self, rgb: &[f32], depth: Option<&[f32]>, state: &[f32]) -> daml_core::Result<Action> {
+        let c = &self.config;
+        let (h, w) = (c.image_height, c.image_width);
+        if rgb.len() != 3 * h * w {
+            return Err(CoreError::shape("observation rgb", 3 * h * w, rgb.len()));
+        }
+        if state.len() != c.state_dim {
+            return Err(CoreError::shape("observation state", c.state_dim, state.len()));
+        }
+        let depth = match (c.depth, depth) {
+            (true, Some(d)) if d.len() == h * w => Some(Tensor::<B, 5>::from_data(TensorData::new(d.to_vec(), [1, 1, 1, h, w]), &self.device)),
+            (true, Some(d)) => return Err(CoreError::shape("observation depth", h * w, d.len())),
+            (true, None) => return Err(CoreError::shape("observation depth", "a depth frame", "none")),
+            (false, _) => None,
+        };
+        let obs = Observations {
+            rgb: Tensor::from_data(TensorData::new(rgb.to_vec(), [1, 1, 3, h, w]), &self.device),
+            depth,
+            state: Tensor::from_data(TensorData::new(state.to_vec(), [1, 1, c.state_dim]), &self.device),
+        };
+        let out = self.policy.forward(&self.phi, &obs);
+        self.calls += 1;
+        let command = self.policy.select_actions(&out, self.samples, self.seed.wrapping_add(self.calls))?;
+        let gripper_close = out.gripper_logit.as_ref().map(|l| activation::sigmoid(l.clone()).into_scalar().elem::<f32>() > 0.5);
+        let poses = out
+            .poses
+            .iter()
+            .map(|p| p.clone().into_data().convert::<f32>().to_vec::<f32>().map_err(|e| CoreError::Unsupported(format!("{e:?}"))))
+            .collect::<Result<_, _>>()?;
+        Ok(Action { command, gripper_close, poses })
+    }
+}

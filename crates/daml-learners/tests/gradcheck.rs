@@ -1,0 +1,107 @@
+//! The exact second-order meta-gradient matches central finite differences (f64), for
+//! the policy initialisation theta and the loss parameters psi, with K = 1 and K = 2
+//! inner steps and both learned losses.
+
+use burn_ndarray::NdArray;
+use burn_tensor::{Tensor, TensorData};
+use daml_core::{dummy::dummy_meta_batch, MetaLearner};
+use daml_learners::{Daml, DamlConfig, LossSelection};
+use daml_nn::{AuxPose, ConvLayerConfig, PolicyConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+type B = NdArray<f64>;
+
+fn tiny_config(loss: &str, inner_steps: usize) -> DamlConfig {
+    let options = match loss {
+        "temporal" => serde_json::json!({"layers": [{"filters": 4, "kernel": 3}, {"filters": 3, "kernel": 1}], "bias": true}),
+        _ => serde_json::json!({"outputs": 3}),
+    };
+    DamlConfig {
+        policy: PolicyConfig {
+            image_height: 6,
+            image_width: 6,
+            conv: vec![ConvLayerConfig { filters: 3, kernel: 3, stride: 2 }, ConvLayerConfig { filters: 3, kernel: 3, stride: 1 }],
+            layer_norm_affine: true,
+            state_dim: 2,
+            bias_transform_dim: 2,
+            hidden: vec![5],
+            action_dim: 2,
+            aux_poses: vec![AuxPose::Final],
+            ..PolicyConfig::default()
+        },
+        loss: LossSelection { name: loss.into(), options },
+        inner_steps,
+        // A large step makes the second-order terms matter.
+        inner_lr: 0.3,
+        inner_grad_clip: Some(30.0),
+        seed: 3,
+        ..DamlConfig::default()
+    }
+}
+
+fn nudge(learner: &mut Daml<B>, tensor: usize, index: usize, delta: f64) {
+    let p = &mut learner.params_mut()[tensor];
+    let dims = p.dims();
+    let mut d = vec![0.0f64; dims[1]];
+    d[index] = delta;
+    let add = Tensor::<B, 2>::from_data(TensorData::new(d, dims), &p.device());
+    *p = p.clone() + add;
+}
+
+fn check(loss: &str, inner_steps: usize) {
+    let device = Default::default();
+    let batch = dummy_meta_batch(2, 4, 6, 2, 2, 11);
+    let mut learner = Daml::<B>::new(tiny_config(loss, inner_steps), &device).unwrap();
+    let grads = learner.meta_gradients(&batch).unwrap();
+    let analytic: Vec<Vec<f64>> =
+        grads.theta.iter().chain(&grads.psi).map(|g| g.clone().into_data().to_vec::<f64>().unwrap()).collect();
+    let theta_len = learner.theta_len();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let eps = 1e-5;
+    let mut checked = [0usize; 2];
+    let mut worst: f64 = 0.0;
+    for tensor in 0..analytic.len() {
+        let n = analytic[tensor].len();
+        for _ in 0..3.min(n) {
+            let index = rng.random_range(0..n);
+            nudge(&mut learner, tensor, index, eps);
+            let plus = learner.evaluate(&batch).unwrap().meta_loss;
+            nudge(&mut learner, tensor, index, -2.0 * eps);
+            let minus = learner.evaluate(&batch).unwrap().meta_loss;
+            nudge(&mut learner, tensor, index, eps);
+            let fd = (plus - minus) / (2.0 * eps);
+            let a = analytic[tensor][index];
+            let err = (fd - a).abs() / (1e-6 + fd.abs().max(a.abs()));
+            worst = worst.max(err);
+            assert!(err < 1e-4, "{loss} K={inner_steps} tensor {tensor} index {index}: analytic {a:e} vs finite difference {fd:e}");
+            checked[usize::from(tensor >= theta_len)] += 1;
+        }
+    }
+    assert!(checked[0] > 10 && checked[1] > 3, "checked {checked:?}");
+    // The psi gradient must be non-trivial: the loss parameters influence the meta-loss
+    // only through the second-order path.
+    let psi_norm: f64 = analytic[theta_len..].iter().flatten().map(|g| g * g).sum();
+    assert!(psi_norm > 1e-12, "psi gradient vanished ({psi_norm})");
+    eprintln!("{loss} K={inner_steps}: worst relative error {worst:e}");
+}
+
+#[test]
+fn temporal_loss_k1_matches_finite_differences() {
+    check("temporal", 1);
+}
+
+#[test]
+fn temporal_loss_k2_matches_finite_differences() {
+    check("temporal", 2);
+}
+
+#[test]
+fn linear_loss_k1_matches_finite_differences() {
+    check("linear", 1);
+}
+
+#[test]
+fn linear_loss_k2_matches_finite_differences() {
+    check("linear", 2);
+}

@@ -1,0 +1,94 @@
+//! Adaptation losses: the objective of DAML's inner step, chosen by name.
+//!
+//! * `temporal` ([`TemporalLoss`]): `L = L_psi1(f_1:T) + L_psi2(h_1:T)`, each a stack of
+//!   1-D temporal convolutions whose output is reduced to its L2 norm (the paper's loss).
+//! * `linear` ([`LinearLoss`]): one linear layer per time step on `[f_t, h_t]`, the L2
+//!   norm of its output averaged over time (the paper's linear-loss ablation).
+//! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
+//!   actions (MIL with robot demos).
+//!
+//! [`builtin_losses`] returns the registry; adding a loss is one new type implementing
+//! [`daml_core::AdaptationLoss`] generically plus one `register` line (see the test
+//! `a_user_loss_registers_in_one_line`).
+
+mod bc;
+mod linear;
+mod temporal;
+
+use burn_autodiff::Autodiff;
+use burn_tensor::backend::Backend;
+use daml_core::{AdaptationLoss, Registry};
+
+pub use bc::BehaviourCloningLoss;
+pub use linear::{LinearLoss, LinearLossConfig};
+pub use temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
+
+/// Errors of the loss crate.
+#[derive(Debug, thiserror::Error)]
+pub enum LossError {
+    /// The loss options are invalid.
+    #[error("invalid options for adaptation loss '{loss}': {reason}")]
+    Options {
+        /// The loss name.
+        loss: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The registry failed (unknown or duplicate name).
+    #[error(transparent)]
+    Core(#[from] daml_core::CoreError),
+}
+
+/// A loss usable at every autodiff level the meta-learner needs: `B` (plain inference),
+/// `Autodiff<B>` (adaptation, validation) and `Autodiff<Autodiff<B>>` (meta-training with
+/// exact second-order gradients). Implemented automatically for any loss written
+/// generically over the backend.
+pub trait NestedLoss<B: Backend>:
+    AdaptationLoss<B> + AdaptationLoss<Autodiff<B>> + AdaptationLoss<Autodiff<Autodiff<B>>> + Send + Sync
+{
+}
+
+impl<B: Backend, T> NestedLoss<B> for T where
+    T: AdaptationLoss<B> + AdaptationLoss<Autodiff<B>> + AdaptationLoss<Autodiff<Autodiff<B>>> + Send + Sync
+{
+}
+
+/// What a loss constructor is told about the policy it will adapt.
+#[derive(Debug, Clone, Copy)]
+pub struct LossSpec<'a> {
+    /// Dimension of the feature points `f`.
+    pub feature_dim: usize,
+    /// Dimension of the last hidden layer `h`.
+    pub hidden_dim: usize,
+    /// The loss's own options (a JSON/TOML table; `null` for defaults).
+    pub options: &'a serde_json::Value,
+}
+
+impl LossSpec<'_> {
+    /// Parses the options into a loss config (`null` gives the default).
+    pub fn parse<T: serde::de::DeserializeOwned + Default>(&self, loss: &str) -> Result<T, LossError> {
+        if self.options.is_null() {
+            return Ok(T::default());
+        }
+        serde_json::from_value(self.options.clone()).map_err(|e| LossError::Options { loss: loss.into(), reason: e.to_string() })
+    }
+}
+
+/// A loss constructor, as stored in the registry.
+pub type LossConstructor<B> = fn(&LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError>;
+
+/// The built-in adaptation losses.
+pub fn builtin_losses<B: Backend>() -> Registry<LossConstructor<B>> {
+    let mut r: Registry<LossConstructor<B>> = Registry::new("adaptation loss");
+    r.register("temporal", "learned temporal-convolution loss on f and h (DAML)", temporal::build::<B>)
+        .and_then(|r| r.register("linear", "learned per-timestep linear loss on [f, h]", linear::build::<B>))
+        .and_then(|r| r.register("bc", "behavioural cloning on an inner demo with actions (MIL)", bc::build::<B>))
+        .expect("built-in loss names are distinct");
+    r
+}
+
+/// L2 norm of each task's values: `x [N, T, D] -> [N]`, `sqrt(sum x^2 + 1e-8)`.
+pub fn l2_norm_per_task<B: Backend>(x: burn_tensor::Tensor<B, 3>) -> burn_tensor::Tensor<B, 1> {
+    let [n, ..] = x.dims();
+    x.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([n]).add_scalar(1e-8).sqrt()
+}

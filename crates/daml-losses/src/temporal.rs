@@ -1,0 +1,141 @@
+//! The learned temporal adaptation objective (paper, "Learned Temporal Adaptation
+//! Objectives" and "Learned Adaptation Objective Architecture").
+
+use burn_tensor::{activation, backend::Backend, Tensor};
+use daml_core::{AdaptationLoss, Init, LossInput, ParamSet, ParamSpec};
+use daml_nn::ops::temporal_conv;
+use serde::{Deserialize, Serialize};
+
+use crate::{l2_norm_per_task, LossError, LossSpec, NestedLoss};
+
+/// One temporal convolution layer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemporalLayerConfig {
+    /// Output channels.
+    pub filters: usize,
+    /// Kernel length in time steps.
+    pub kernel: usize,
+}
+
+/// Options of the `temporal` loss. Default: the paper's / reference's two `10x1` layers of
+/// 32 filters and a `1x1` layer of 16, on both `f` and `h`, without biases.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TemporalLossConfig {
+    /// Layers, ReLU between them, none after the last.
+    pub layers: Vec<TemporalLayerConfig>,
+    /// Apply a loss head on the feature points `f`.
+    pub on_features: bool,
+    /// Apply a loss head on the last hidden layer `h`.
+    pub on_hidden: bool,
+    /// Learned biases in the temporal convolutions.
+    pub bias: bool,
+}
+
+impl Default for TemporalLossConfig {
+    fn default() -> Self {
+        TemporalLossConfig {
+            layers: vec![
+                TemporalLayerConfig { filters: 32, kernel: 10 },
+                TemporalLayerConfig { filters: 32, kernel: 10 },
+                TemporalLayerConfig { filters: 16, kernel: 1 },
+            ],
+            on_features: true,
+            on_hidden: true,
+            bias: false,
+        }
+    }
+}
+
+/// `L_psi1(f) + L_psi2(h)`, each `|| conv1d stack ||_2`.
+#[derive(Debug, Clone)]
+pub struct TemporalLoss {
+    config: TemporalLossConfig,
+    specs: Vec<ParamSpec>,
+    /// For each head (f, h): (weight index, bias index) per layer.
+    heads: Vec<(Head, Vec<(usize, Option<usize>)>)>,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Head {
+    Features,
+    Hidden,
+}
+
+impl TemporalLoss {
+    /// Builds the loss for activations of the given dimensions.
+    pub fn new(config: TemporalLossConfig, feature_dim: usize, hidden_dim: usize) -> Result<Self, LossError> {
+        let bad = |reason: &str| Err(LossError::Options { loss: "temporal".into(), reason: reason.into() });
+        if config.layers.is_empty() {
+            return bad("layers: at least one layer is needed");
+        }
+        if config.layers.iter().any(|l| l.filters == 0 || l.kernel == 0) {
+            return bad("layers: filters and kernel must be positive");
+        }
+        if !config.on_features && !config.on_hidden {
+            return bad("at least one of on_features and on_hidden must be true");
+        }
+        let mut specs = Vec::new();
+        let mut heads = Vec::new();
+        for (head, name, dim, on) in [(Head::Features, "features", feature_dim, config.on_features), (Head::Hidden, "hidden", hidden_dim, config.on_hidden)] {
+            if !on {
+                continue;
+            }
+            let mut layers = Vec::new();
+            let mut c_in = dim;
+            for (i, l) in config.layers.iter().enumerate() {
+                let fan_in = (l.kernel * c_in) as f32;
+                specs.push(ParamSpec::new(format!("{name}.{i}.weight"), &[l.kernel, c_in, l.filters], false, Init::Normal { std: (2.0 / fan_in).sqrt() }));
+                let w = specs.len() - 1;
+                let b = config.bias.then(|| {
+                    specs.push(ParamSpec::new(format!("{name}.{i}.bias"), &[l.filters], false, Init::Zeros));
+                    specs.len() - 1
+                });
+                layers.push((w, b));
+                c_in = l.filters;
+            }
+            heads.push((head, layers));
+        }
+        Ok(TemporalLoss { config, specs, heads })
+    }
+}
+
+pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
+    Ok(Box::new(TemporalLoss::new(spec.parse("temporal")?, spec.feature_dim, spec.hidden_dim)?))
+}
+
+impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
+    fn name(&self) -> &str {
+        "temporal"
+    }
+
+    fn param_specs(&self) -> &[ParamSpec] {
+        &self.specs
+    }
+
+    fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
+        let mut total: Option<Tensor<B, 1>> = None;
+        for (head, layers) in &self.heads {
+            let mut x = match head {
+                Head::Features => input.features.clone(),
+                Head::Hidden => input.hidden.clone(),
+            };
+            for (i, ((w, b), cfg)) in layers.iter().zip(&self.config.layers).enumerate() {
+                let spec = &psi.specs()[*w];
+                let weight = psi.tensors()[*w].clone().reshape([spec.shape[0] * spec.shape[1], spec.shape[2]]);
+                let bias = b.map(|b| psi.tensors()[b].clone().reshape([cfg.filters]));
+                x = temporal_conv(x, weight, bias, cfg.kernel);
+                if i + 1 < layers.len() {
+                    x = activation::relu(x);
+                }
+            }
+            let norm = l2_norm_per_task(x);
+            total = Some(match total {
+                Some(t) => t + norm,
+                None => norm,
+            });
+        }
+        Ok(total.expect("at least one head"))
+    }
+}

@@ -1,0 +1,285 @@
+//! Configuration of the policy network, with the paper's presets.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::NnError;
+
+/// One convolutional layer (square kernel, "same"-style padding `kernel / 2`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConvLayerConfig {
+    /// Output channels.
+    pub filters: usize,
+    /// Kernel size (odd).
+    pub kernel: usize,
+    /// Stride.
+    pub stride: usize,
+}
+
+/// The continuous action head.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ActionHeadConfig {
+    /// A point prediction trained by regression.
+    Regression {
+        /// The regression loss.
+        #[serde(default)]
+        loss: RegressionLoss,
+    },
+    /// A mixture density network (the paper: 20 modes, 100 samples at test time).
+    Mixture {
+        /// Number of Gaussian modes.
+        modes: usize,
+        /// Actions sampled at test time; the most probable is executed.
+        #[serde(default = "default_samples")]
+        test_samples: usize,
+    },
+}
+
+fn default_samples() -> usize {
+    100
+}
+
+/// Regression losses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegressionLoss {
+    /// Mean squared error.
+    #[default]
+    Mse,
+    /// `l1 + l2 / 100`, as in the placing experiment (after MIL).
+    L1L2,
+}
+
+/// Auxiliary gripper poses predicted linearly from the feature points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AuxPose {
+    /// Pose at the end of the demo (placing, pick-and-place).
+    Final,
+    /// Pose when the gripper first contacts the object (pushing, pick-and-place).
+    Contact,
+}
+
+/// The policy architecture. Defaults are the `small` CPU preset of
+/// `shared/reference/README.md`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicyConfig {
+    /// Image height in pixels (default 64).
+    pub image_height: usize,
+    /// Image width in pixels (default 64).
+    pub image_width: usize,
+    /// RGB-D input: a depth stream (`depth_filters` 3x3 filters) is concatenated channel-wise
+    /// after the first conv layer (default false).
+    pub depth: bool,
+    /// Filters of the depth stream (paper: 16).
+    pub depth_filters: usize,
+    /// Conv layers (default 16 s2, 16 s2, 16 s1, all 3x3).
+    pub conv: Vec<ConvLayerConfig>,
+    /// Learned per-channel scale and shift in each layer norm (not adapted in the inner step;
+    /// default false, as in the JAX reference).
+    pub layer_norm_affine: bool,
+    /// Robot state dimension (default 9: three gripper points).
+    pub state_dim: usize,
+    /// Dimension of the learned bias transformation (paper: 20).
+    pub bias_transform_dim: usize,
+    /// Fully connected hidden layers (default [50, 50]); the last one is `h`.
+    pub hidden: Vec<usize>,
+    /// Continuous action dimension (default 7; the PR2 twist is 6).
+    pub action_dim: usize,
+    /// The continuous action head (default regression with MSE).
+    pub action_head: ActionHeadConfig,
+    /// A gripper open/close head (sigmoid + cross-entropy; default false).
+    pub gripper: bool,
+    /// Auxiliary poses predicted from `f` and fed back into the policy (default none).
+    pub aux_poses: Vec<AuxPose>,
+    /// Dimension of an auxiliary pose (default 9: three gripper points).
+    pub pose_dim: usize,
+    /// Optional safetensors file with `conv.0.weight` `[filters, 3, k, k]` (and optionally
+    /// `conv.0.bias`) for the first conv layer, in place of the paper's VGG-19 weights.
+    pub first_conv_weights: Option<PathBuf>,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig {
+            image_height: 64,
+            image_width: 64,
+            depth: false,
+            depth_filters: 16,
+            conv: vec![
+                ConvLayerConfig { filters: 16, kernel: 3, stride: 2 },
+                ConvLayerConfig { filters: 16, kernel: 3, stride: 2 },
+                ConvLayerConfig { filters: 16, kernel: 3, stride: 1 },
+            ],
+            layer_norm_affine: false,
+            state_dim: 9,
+            bias_transform_dim: 20,
+            hidden: vec![50, 50],
+            action_dim: 7,
+            action_head: ActionHeadConfig::Regression { loss: RegressionLoss::Mse },
+            gripper: false,
+            aux_poses: Vec::new(),
+            pose_dim: 9,
+            first_conv_weights: None,
+        }
+    }
+}
+
+impl PolicyConfig {
+    /// The `small` CPU preset (the JAX reference's computation).
+    pub fn small() -> Self {
+        PolicyConfig::default()
+    }
+
+    /// The paper's architecture for an experiment: `placing`, `pushing`, `pick-place`,
+    /// `sawyer` or `sim-push` (appendix A).
+    pub fn paper(experiment: &str) -> Result<Self, NnError> {
+        let conv64 = |n: usize| {
+            (0..n).map(|i| ConvLayerConfig { filters: 64, kernel: 3, stride: if i < 3 { 2 } else { 1 } }).collect::<Vec<_>>()
+        };
+        let mdn = ActionHeadConfig::Mixture { modes: 20, test_samples: 100 };
+        let base = PolicyConfig { conv: conv64(5), layer_norm_affine: true, action_dim: 6, gripper: true, ..Default::default() };
+        Ok(match experiment {
+            "placing" => PolicyConfig {
+                image_height: 90,
+                image_width: 100,
+                hidden: vec![100; 3],
+                action_head: ActionHeadConfig::Regression { loss: RegressionLoss::L1L2 },
+                aux_poses: vec![AuxPose::Final],
+                ..base
+            },
+            "pushing" => PolicyConfig { image_height: 90, image_width: 100, hidden: vec![50; 4], action_head: mdn, aux_poses: vec![AuxPose::Contact], ..base },
+            "pick-place" => PolicyConfig {
+                image_height: 90,
+                image_width: 110,
+                depth: true,
+                hidden: vec![50; 4],
+                action_head: mdn,
+                aux_poses: vec![AuxPose::Final, AuxPose::Contact],
+                ..base
+            },
+            "sawyer" => PolicyConfig {
+                image_height: 100,
+                image_width: 100,
+                hidden: vec![100; 3],
+                action_head: ActionHeadConfig::Regression { loss: RegressionLoss::Mse },
+                aux_poses: vec![AuxPose::Final],
+                ..base
+            },
+            "sim-push" => PolicyConfig {
+                image_height: 125,
+                image_width: 125,
+                conv: vec![
+                    ConvLayerConfig { filters: 16, kernel: 5, stride: 2 },
+                    ConvLayerConfig { filters: 16, kernel: 5, stride: 2 },
+                    ConvLayerConfig { filters: 16, kernel: 5, stride: 2 },
+                    ConvLayerConfig { filters: 32, kernel: 5, stride: 1 },
+                ],
+                // joint angles (7) + joint velocities (7) + end-effector points (9)
+                state_dim: 23,
+                hidden: vec![400, 400],
+                action_dim: 7,
+                gripper: false,
+                action_head: ActionHeadConfig::Regression { loss: RegressionLoss::Mse },
+                ..base
+            },
+            other => {
+                return Err(NnError::Config(format!(
+                    "unknown paper experiment '{other}' (placing, pushing, pick-place, sawyer, sim-push)"
+                )))
+            }
+        })
+    }
+
+    /// Checks sizes; the error says which field is wrong.
+    pub fn validate(&self) -> Result<(), NnError> {
+        let bad = |m: String| Err(NnError::Config(m));
+        if self.conv.is_empty() {
+            return bad("conv: at least one conv layer is needed".into());
+        }
+        for (i, c) in self.conv.iter().enumerate() {
+            if c.filters == 0 || c.stride == 0 || c.kernel == 0 || c.kernel % 2 == 0 {
+                return bad(format!("conv[{i}]: filters and stride must be positive and the kernel odd, got {c:?}"));
+            }
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(format!("hidden: need at least one positive layer size, got {:?}", self.hidden));
+        }
+        if self.image_height == 0 || self.image_width == 0 {
+            return bad("image_height and image_width must be positive".into());
+        }
+        if self.action_dim == 0 {
+            return bad("action_dim must be positive".into());
+        }
+        if let ActionHeadConfig::Mixture { modes, test_samples } = self.action_head {
+            if modes == 0 || test_samples == 0 {
+                return bad("action_head: modes and test_samples must be positive".into());
+            }
+        }
+        if self.depth && self.depth_filters == 0 {
+            return bad("depth_filters must be positive for an RGB-D policy".into());
+        }
+        let mut seen = Vec::new();
+        for p in &self.aux_poses {
+            if seen.contains(p) {
+                return bad(format!("aux_poses: {p:?} listed twice"));
+            }
+            seen.push(*p);
+        }
+        let (h, w) = self.feature_map_size();
+        if h == 0 || w == 0 {
+            return bad(format!("the conv stack shrinks a {}x{} image to nothing", self.image_height, self.image_width));
+        }
+        Ok(())
+    }
+
+    /// Spatial size `(H, W)` of the last conv layer's output.
+    pub fn feature_map_size(&self) -> (usize, usize) {
+        self.conv.iter().fold((self.image_height, self.image_width), |(h, w), c| {
+            let out = |x: usize| (x + 2 * (c.kernel / 2)).saturating_sub(c.kernel) / c.stride + 1;
+            (out(h), out(w))
+        })
+    }
+
+    /// Dimension of the feature points `f` (two per channel of the last conv layer).
+    pub fn feature_dim(&self) -> usize {
+        2 * self.conv.last().map_or(0, |c| c.filters)
+    }
+
+    /// Dimension of the last hidden layer `h`.
+    pub fn hidden_dim(&self) -> usize {
+        *self.hidden.last().unwrap_or(&0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid() {
+        PolicyConfig::small().validate().unwrap();
+        for e in ["placing", "pushing", "pick-place", "sawyer", "sim-push"] {
+            PolicyConfig::paper(e).unwrap().validate().unwrap();
+        }
+        assert!(PolicyConfig::paper("juggling").is_err());
+    }
+
+    #[test]
+    fn feature_map_size_follows_strides() {
+        assert_eq!(PolicyConfig::small().feature_map_size(), (16, 16));
+        assert_eq!(PolicyConfig::small().feature_dim(), 32);
+    }
+
+    #[test]
+    fn bad_sizes_are_named() {
+        let c = PolicyConfig { hidden: vec![], ..Default::default() };
+        assert!(c.validate().unwrap_err().to_string().contains("hidden"));
+        let c = PolicyConfig { conv: vec![ConvLayerConfig { filters: 4, kernel: 2, stride: 1 }], ..Default::default() };
+        assert!(c.validate().unwrap_err().to_string().contains("conv[0]"));
+    }
+}

@@ -1,0 +1,327 @@
+//! [`ConvPolicy`]: the paper's policy (Network Architectures section and appendix A).
+//!
+//! `rgb [N,T,3,H,W]` -> conv (+ depth stream) with layer norm and ReLU -> spatial
+//! soft-argmax `f [N,T,2C]` -> auxiliary poses (linear in `f`) -> `[f, state, bias
+//! transformation, poses]` -> fully connected ReLU layers -> `h` -> action head (MDN or
+//! regression) and gripper head.
+//!
+//! Inner-step parameters: every conv, fc, head and bias-transformation parameter is
+//! adapted; the layer-norm scale and shift (when `layer_norm_affine`) are not, following
+//! the MIL code. [`ParamSpec::adapt`] records this per parameter.
+
+use std::sync::Arc;
+
+use burn_tensor::{activation, backend::Backend, Tensor};
+use daml_core::{
+    ActionDistribution, CoreError, Init, Observations, ParamSet, ParamSpec, ParamValues, Policy, PolicyOutput, Targets,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::ops::{conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax};
+use crate::{ActionHeadConfig, AuxPose, NnError, PolicyConfig, RegressionLoss};
+
+/// Lowest and highest log standard deviation of a mixture mode.
+const LOG_STD_RANGE: (f32, f32) = (-6.0, 3.0);
+
+/// Indices of a conv layer's parameters in the spec list.
+#[derive(Debug, Clone, Copy)]
+struct ConvIdx {
+    weight: usize,
+    bias: usize,
+    norm: Option<(usize, usize)>,
+    kernel: usize,
+    stride: usize,
+}
+
+#[derive(Debug, Clone)]
+enum HeadIdx {
+    Regression { weight: usize, bias: usize, loss: RegressionLoss },
+    Mixture { logits: (usize, usize), means: (usize, usize), log_stds: (usize, usize), modes: usize },
+}
+
+/// The DAML policy network, generic over any burn backend.
+#[derive(Debug, Clone)]
+pub struct ConvPolicy {
+    config: PolicyConfig,
+    specs: Arc<[ParamSpec]>,
+    conv: Vec<ConvIdx>,
+    depth: Option<ConvIdx>,
+    bias_transform: Option<usize>,
+    poses: Vec<(usize, usize)>,
+    fc: Vec<(usize, usize)>,
+    head: HeadIdx,
+    gripper: Option<(usize, usize)>,
+}
+
+fn he(fan_in: usize) -> Init {
+    Init::Normal { std: (2.0 / fan_in as f32).sqrt() }
+}
+
+fn glorot(fan_in: usize) -> Init {
+    Init::Normal { std: (1.0 / fan_in as f32).sqrt() }
+}
+
+struct SpecList(Vec<ParamSpec>);
+
+impl SpecList {
+    fn push(&mut self, name: String, shape: &[usize], adapt: bool, init: Init) -> usize {
+        self.0.push(ParamSpec::new(name, shape, adapt, init));
+        self.0.len() - 1
+    }
+
+    fn conv(&mut self, prefix: &str, c_in: usize, c: &crate::ConvLayerConfig, affine: bool) -> ConvIdx {
+        let fan_in = c_in * c.kernel * c.kernel;
+        let weight = self.push(format!("{prefix}.weight"), &[c.filters, c_in, c.kernel, c.kernel], true, he(fan_in));
+        let bias = self.push(format!("{prefix}.bias"), &[c.filters], true, Init::Zeros);
+        let norm = affine.then(|| {
+            let norm = prefix.replace("conv", "norm");
+            (
+                self.push(format!("{norm}.gamma"), &[c.filters], false, Init::Ones),
+                self.push(format!("{norm}.beta"), &[c.filters], false, Init::Zeros),
+            )
+        });
+        ConvIdx { weight, bias, norm, kernel: c.kernel, stride: c.stride }
+    }
+
+    fn dense(&mut self, prefix: &str, i: usize, o: usize, init: Init) -> (usize, usize) {
+        (self.push(format!("{prefix}.weight"), &[i, o], true, init), self.push(format!("{prefix}.bias"), &[o], true, Init::Zeros))
+    }
+}
+
+impl ConvPolicy {
+    /// Builds the policy from a validated config.
+    pub fn new(config: PolicyConfig) -> Result<Self, NnError> {
+        config.validate()?;
+        let mut s = SpecList(Vec::new());
+        let mut conv = Vec::new();
+        let mut depth = None;
+        let mut c_in = 3;
+        for (i, layer) in config.conv.iter().enumerate() {
+            conv.push(s.conv(&format!("conv.{i}"), c_in, layer, config.layer_norm_affine));
+            c_in = layer.filters;
+            if i == 0 && config.depth {
+                let d = crate::ConvLayerConfig { filters: config.depth_filters, kernel: 3, stride: layer.stride };
+                depth = Some(s.conv("depth_conv", 1, &d, config.layer_norm_affine));
+                c_in += config.depth_filters;
+            }
+        }
+        let f = config.feature_dim();
+        let bias_transform =
+            (config.bias_transform_dim > 0).then(|| s.push("bias_transform".into(), &[config.bias_transform_dim], true, Init::Zeros));
+        let poses = config
+            .aux_poses
+            .iter()
+            .map(|p| {
+                let name = match p {
+                    AuxPose::Final => "pose.final",
+                    AuxPose::Contact => "pose.contact",
+                };
+                s.dense(name, f, config.pose_dim, glorot(f))
+            })
+            .collect();
+        let mut width = f + config.state_dim + config.bias_transform_dim + config.aux_poses.len() * config.pose_dim;
+        let mut fc = Vec::new();
+        for (i, &h) in config.hidden.iter().enumerate() {
+            fc.push(s.dense(&format!("fc.{i}"), width, h, he(width)));
+            width = h;
+        }
+        let a = config.action_dim;
+        let head = match config.action_head {
+            ActionHeadConfig::Regression { loss } => {
+                let (weight, bias) = s.dense("action", width, a, glorot(width));
+                HeadIdx::Regression { weight, bias, loss }
+            }
+            ActionHeadConfig::Mixture { modes, .. } => HeadIdx::Mixture {
+                logits: s.dense("mdn.logits", width, modes, glorot(width)),
+                means: s.dense("mdn.means", width, modes * a, glorot(width)),
+                log_stds: s.dense("mdn.log_stds", width, modes * a, Init::Normal { std: 0.01 }),
+                modes,
+            },
+        };
+        let gripper = config.gripper.then(|| s.dense("gripper", width, 1, glorot(width)));
+        Ok(ConvPolicy { config, specs: s.0.into(), conv, depth, bias_transform, poses, fc, head, gripper })
+    }
+
+    /// The config it was built from.
+    pub fn config(&self) -> &PolicyConfig {
+        &self.config
+    }
+
+    /// The parameter specs, shared.
+    pub fn specs(&self) -> Arc<[ParamSpec]> {
+        self.specs.clone()
+    }
+
+    /// Initial parameter values for `seed`; the first conv layer comes from
+    /// `first_conv_weights` when configured.
+    pub fn init_values(&self, seed: u64) -> Result<ParamValues, NnError> {
+        let mut values = ParamValues::init(&self.specs, seed);
+        if let Some(path) = &self.config.first_conv_weights {
+            crate::weights::load_first_conv(path, &mut values)?;
+        }
+        Ok(values)
+    }
+
+    fn conv_block<B: Backend>(params: &ParamSet<B>, x: Tensor<B, 5>, idx: &ConvIdx) -> Tensor<B, 5> {
+        let w = &params.tensors()[idx.weight];
+        let spec = &params.specs()[idx.weight];
+        let [r, _] = w.dims();
+        let weight = w.clone().reshape([r, spec.shape[0], spec.numel() / spec.shape[0]]);
+        let y = conv2d_frames(x, weight, params.tensors()[idx.bias].clone(), idx.kernel, idx.stride);
+        let affine = idx.norm.map(|(g, b)| (params.tensors()[g].clone(), params.tensors()[b].clone()));
+        activation::relu(layer_norm_frames(y, affine))
+    }
+
+    fn dense<B: Backend>(params: &ParamSet<B>, x: Tensor<B, 3>, (w, b): (usize, usize)) -> Tensor<B, 3> {
+        linear(x, params.get::<3>(w), params.tensors()[b].clone())
+    }
+}
+
+impl<B: Backend> Policy<B> for ConvPolicy {
+    fn param_specs(&self) -> &[ParamSpec] {
+        &self.specs
+    }
+
+    fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B> {
+        let (n, t) = obs.batch_dims();
+        let mut x = obs.rgb.clone().permute([0, 2, 1, 3, 4]);
+        for (i, idx) in self.conv.iter().enumerate() {
+            x = Self::conv_block(params, x, idx);
+            if i == 0 {
+                if let (Some(d), Some(depth)) = (&self.depth, &obs.depth) {
+                    let dx = Self::conv_block(params, depth.clone().permute([0, 2, 1, 3, 4]), d);
+                    x = Tensor::cat(vec![x, dx], 1);
+                }
+            }
+        }
+        let features = spatial_soft_argmax(x);
+        let poses: Vec<Tensor<B, 3>> = self.poses.iter().map(|&p| Self::dense(params, features.clone(), p)).collect();
+        let mut parts = vec![features.clone(), obs.state.clone()];
+        if let Some(bt) = self.bias_transform {
+            let b = params.tensors()[bt].clone();
+            let [r, d] = b.dims();
+            parts.push(b.reshape([r, 1, d]).expand([n, t, d]));
+        }
+        parts.extend(poses.iter().cloned());
+        let mut z = Tensor::cat(parts, 2);
+        for &layer in &self.fc {
+            z = activation::relu(Self::dense(params, z, layer));
+        }
+        let hidden = z;
+        let a = self.config.action_dim;
+        let action = match &self.head {
+            HeadIdx::Regression { weight, bias, .. } => ActionDistribution::Regression { mean: Self::dense(params, hidden.clone(), (*weight, *bias)) },
+            HeadIdx::Mixture { logits, means, log_stds, modes } => ActionDistribution::Mixture {
+                logits: Self::dense(params, hidden.clone(), *logits),
+                means: Self::dense(params, hidden.clone(), *means).reshape([n, t, *modes, a]),
+                log_stds: Self::dense(params, hidden.clone(), *log_stds).reshape([n, t, *modes, a]).clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1),
+            },
+        };
+        let gripper_logit = self.gripper.map(|g| Self::dense(params, hidden.clone(), g));
+        PolicyOutput { features, hidden, action, gripper_logit, poses }
+    }
+
+    fn behaviour_cloning_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1> {
+        let [n, t, _] = output.hidden.dims();
+        let a = self.config.action_dim;
+        let per_demo = |x: Tensor<B, 3>, count: usize| -> Tensor<B, 1> { x.sum_dim(2).sum_dim(1).reshape([n]).div_scalar(count as f32) };
+        let mut loss = match &output.action {
+            ActionDistribution::Regression { mean } => {
+                let diff = mean.clone() - targets.actions.clone();
+                let loss = match &self.head {
+                    HeadIdx::Regression { loss, .. } => *loss,
+                    HeadIdx::Mixture { .. } => RegressionLoss::Mse,
+                };
+                match loss {
+                    RegressionLoss::Mse => per_demo(diff.powi_scalar(2), t * a),
+                    RegressionLoss::L1L2 => per_demo(diff.clone().abs() + diff.powi_scalar(2).div_scalar(100.0), t * a),
+                }
+            }
+            ActionDistribution::Mixture { logits, means, log_stds } => {
+                let [_, _, m, _] = means.dims();
+                let target: Tensor<B, 4> = targets.actions.clone().reshape([n, t, 1, a]);
+                let z = (target - means.clone()) * log_stds.clone().neg().exp();
+                let log_norm = 0.5 * (a as f32) * (2.0 * std::f32::consts::PI).ln();
+                let comp: Tensor<B, 3> = (z.powi_scalar(2).mul_scalar(-0.5) - log_stds.clone()).sum_dim(3).reshape([n, t, m]).sub_scalar(log_norm);
+                let joint = activation::log_softmax(logits.clone(), 2) + comp;
+                let shift = joint.clone().detach().max_dim(2);
+                let lse = (joint - shift.clone()).exp().sum_dim(2).log() + shift;
+                per_demo(lse.neg(), t)
+            }
+        };
+        if let (Some(logit), Some(y)) = (&output.gripper_logit, &targets.gripper) {
+            // Numerically stable binary cross-entropy with logits.
+            let bce = activation::relu(logit.clone()) - logit.clone() * y.clone() + logit.clone().abs().neg().exp().log1p();
+            loss = loss + per_demo(bce, t);
+        }
+        loss
+    }
+
+    fn select_actions(&self, output: &PolicyOutput<B>, samples: usize, seed: u64) -> daml_core::Result<Vec<f32>> {
+        let host = |x: Tensor<B, 3>| x.into_data().convert::<f32>().to_vec::<f32>().map_err(|e| CoreError::Unsupported(format!("{e:?}")));
+        match &output.action {
+            ActionDistribution::Regression { mean } => host(mean.clone()),
+            ActionDistribution::Mixture { logits, means, log_stds } => {
+                let [n, t, m, a] = means.dims();
+                let logits = host(logits.clone())?;
+                let means = host(means.clone().reshape([n, t, m * a]))?;
+                let log_stds = host(log_stds.clone().reshape([n, t, m * a]))?;
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let mut out = Vec::with_capacity(n * t * a);
+                for step in 0..n * t {
+                    let w = &logits[step * m..(step + 1) * m];
+                    let mu = &means[step * m * a..(step + 1) * m * a];
+                    let ls = &log_stds[step * m * a..(step + 1) * m * a];
+                    out.extend(most_probable_sample(w, mu, ls, a, samples, &mut rng));
+                }
+                Ok(out)
+            }
+        }
+    }
+}
+
+/// Draws `samples` actions from a mixture (`logits [M]`, `means`, `log_stds [M * A]`) and
+/// returns the one with the highest mixture density (the paper's test-time rule).
+pub fn most_probable_sample(logits: &[f32], means: &[f32], log_stds: &[f32], a: usize, samples: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    let m = logits.len();
+    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let weights: Vec<f64> = logits.iter().map(|l| ((l - max) as f64).exp()).collect();
+    let total: f64 = weights.iter().sum();
+    let log_density = |x: &[f32]| -> f64 {
+        let terms: Vec<f64> = (0..m)
+            .map(|k| {
+                let mut lp = (weights[k] / total).ln();
+                for d in 0..a {
+                    let s = (log_stds[k * a + d] as f64).exp();
+                    let z = (x[d] as f64 - means[k * a + d] as f64) / s;
+                    lp += -0.5 * z * z - s.ln();
+                }
+                lp
+            })
+            .collect();
+        let mx = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        mx + terms.iter().map(|v| (v - mx).exp()).sum::<f64>().ln()
+    };
+    let mut best = (f64::NEG_INFINITY, vec![0.0; a]);
+    for _ in 0..samples.max(1) {
+        let mut u = rng.random::<f64>() * total;
+        let mut k = 0;
+        while k + 1 < m && u > weights[k] {
+            u -= weights[k];
+            k += 1;
+        }
+        let x: Vec<f32> = (0..a)
+            .map(|d| {
+                let (u1, u2): (f64, f64) = (rng.random_range(f64::EPSILON..1.0), rng.random());
+                let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                means[k * a + d] + (log_stds[k * a + d] as f64).exp() as f32 * g as f32
+            })
+            .collect();
+        let lp = log_density(&x);
+        if lp > best.0 {
+            best = (lp, x);
+        }
+    }
+    best.1
+}
