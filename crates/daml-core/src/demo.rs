@@ -25,15 +25,33 @@ pub struct Frames {
 
 impl Frames {
     /// Builds frames, checking that the data length matches the shape.
-    pub fn new(t: usize, channels: usize, height: usize, width: usize, data: Vec<f32>) -> Result<Self> {
-        let frames = Frames { t, channels, height, width, data };
+    pub fn new(
+        t: usize,
+        channels: usize,
+        height: usize,
+        width: usize,
+        data: Vec<f32>,
+    ) -> Result<Self> {
+        let frames = Frames {
+            t,
+            channels,
+            height,
+            width,
+            data,
+        };
         frames.validate("frames")?;
         Ok(frames)
     }
 
     /// All-zero frames.
     pub fn zeros(t: usize, channels: usize, height: usize, width: usize) -> Self {
-        Frames { t, channels, height, width, data: vec![0.0; t * channels * height * width] }
+        Frames {
+            t,
+            channels,
+            height,
+            width,
+            data: vec![0.0; t * channels * height * width],
+        }
     }
 
     /// Values per frame.
@@ -58,7 +76,11 @@ impl Frames {
         for &i in indices {
             data.extend_from_slice(self.frame(i));
         }
-        Frames { t: indices.len(), data, ..*self }
+        Frames {
+            t: indices.len(),
+            data,
+            ..*self
+        }
     }
 
     /// Checks the data length and that every value is finite.
@@ -67,12 +89,18 @@ impl Frames {
         if self.data.len() != expected {
             return Err(CoreError::shape(
                 what,
-                format!("{} values for [{}, {}, {}, {}]", expected, self.t, self.channels, self.height, self.width),
+                format!(
+                    "{} values for [{}, {}, {}, {}]",
+                    expected, self.t, self.channels, self.height, self.width
+                ),
                 self.data.len(),
             ));
         }
         if let Some(v) = self.data.iter().find(|v| !v.is_finite()) {
-            return Err(CoreError::NonFinite { what: what.into(), value: *v as f64 });
+            return Err(CoreError::NonFinite {
+                what: what.into(),
+                value: *v as f64,
+            });
         }
         Ok(())
     }
@@ -99,7 +127,11 @@ impl Sequence {
 
     /// All-zero sequence.
     pub fn zeros(t: usize, dim: usize) -> Self {
-        Sequence { t, dim, data: vec![0.0; t * dim] }
+        Sequence {
+            t,
+            dim,
+            data: vec![0.0; t * dim],
+        }
     }
 
     /// Row `i`.
@@ -113,16 +145,32 @@ impl Sequence {
         for &i in indices {
             data.extend_from_slice(self.row(i));
         }
-        Sequence { t: indices.len(), dim: self.dim, data }
+        Sequence {
+            t: indices.len(),
+            dim: self.dim,
+            data,
+        }
     }
 
     /// Checks the data length and finiteness.
     pub fn validate(&self, what: &str) -> Result<()> {
         if self.data.len() != self.t * self.dim {
-            return Err(CoreError::shape(what, format!("{} values for [{}, {}]", self.t * self.dim, self.t, self.dim), self.data.len()));
+            return Err(CoreError::shape(
+                what,
+                format!(
+                    "{} values for [{}, {}]",
+                    self.t * self.dim,
+                    self.t,
+                    self.dim
+                ),
+                self.data.len(),
+            ));
         }
         if let Some(v) = self.data.iter().find(|v| !v.is_finite()) {
-            return Err(CoreError::NonFinite { what: what.into(), value: *v as f64 });
+            return Err(CoreError::NonFinite {
+                what: what.into(),
+                value: *v as f64,
+            });
         }
         Ok(())
     }
@@ -216,7 +264,11 @@ impl HumanDemo {
         if let Some(d) = &self.depth {
             d.validate("human demo depth")?;
             if d.t != self.frames.t {
-                return Err(CoreError::shape("human demo depth frames", self.frames.t, d.t));
+                return Err(CoreError::shape(
+                    "human demo depth frames",
+                    self.frames.t,
+                    d.t,
+                ));
             }
         }
         Ok(())
@@ -241,7 +293,11 @@ impl RobotDemo {
             depth: self.depth.as_ref().map(|d| d.select(indices)),
             states: self.states.select(indices),
             actions: self.actions.select(indices),
-            gripper: if self.gripper.is_empty() { Vec::new() } else { indices.iter().map(|&i| self.gripper[i]).collect() },
+            gripper: if self.gripper.is_empty() {
+                Vec::new()
+            } else {
+                indices.iter().map(|&i| self.gripper[i]).collect()
+            },
             final_pose: self.final_pose.clone(),
             contact_pose: self.contact_pose.clone(),
             meta: self.meta.clone(),
@@ -254,13 +310,20 @@ impl RobotDemo {
         self.frames.validate("robot demo frames")?;
         self.states.validate("robot demo states")?;
         self.actions.validate("robot demo actions")?;
-        for (what, n) in [("robot demo states", self.states.t), ("robot demo actions", self.actions.t)] {
+        for (what, n) in [
+            ("robot demo states", self.states.t),
+            ("robot demo actions", self.actions.t),
+        ] {
             if n != t {
                 return Err(CoreError::shape(what, format!("{t} steps"), n));
             }
         }
         if !self.gripper.is_empty() && self.gripper.len() != t {
-            return Err(CoreError::shape("robot demo gripper", format!("{t} steps"), self.gripper.len()));
+            return Err(CoreError::shape(
+                "robot demo gripper",
+                format!("{t} steps"),
+                self.gripper.len(),
+            ));
         }
         if let Some(d) = &self.depth {
             d.validate("robot demo depth")?;
@@ -309,7 +372,10 @@ fn stack_frames<B: Backend>(frames: &[&Frames], device: &B::Device) -> Tensor<B,
     for f in frames {
         data.extend_from_slice(&f.data);
     }
-    Tensor::from_data(TensorData::new(data, [frames.len(), f0.t, f0.channels, f0.height, f0.width]), device)
+    Tensor::from_data(
+        TensorData::new(data, [frames.len(), f0.t, f0.channels, f0.height, f0.width]),
+        device,
+    )
 }
 
 fn stack_sequences<B: Backend>(seqs: &[&Sequence], device: &B::Device) -> Tensor<B, 3> {
@@ -334,22 +400,49 @@ impl MetaBatch {
 
     /// Checks that every task's demos are valid and all tasks share one shape.
     pub fn validate(&self) -> Result<()> {
-        let first = self.tasks.first().ok_or_else(|| CoreError::shape("meta-batch", "at least one task", 0))?;
+        let first = self
+            .tasks
+            .first()
+            .ok_or_else(|| CoreError::shape("meta-batch", "at least one task", 0))?;
         for (i, t) in self.tasks.iter().enumerate() {
             t.human.validate()?;
             t.robot.validate()?;
             let checks = [
                 ("human frames", first.human.frames.t, t.human.frames.t),
-                ("human frame size", first.human.frames.frame_len(), t.human.frames.frame_len()),
+                (
+                    "human frame size",
+                    first.human.frames.frame_len(),
+                    t.human.frames.frame_len(),
+                ),
                 ("robot frames", first.robot.frames.t, t.robot.frames.t),
-                ("robot frame size", first.robot.frames.frame_len(), t.robot.frames.frame_len()),
-                ("robot state dim", first.robot.states.dim, t.robot.states.dim),
-                ("robot action dim", first.robot.actions.dim, t.robot.actions.dim),
-                ("final pose dim", first.robot.final_pose.len(), t.robot.final_pose.len()),
+                (
+                    "robot frame size",
+                    first.robot.frames.frame_len(),
+                    t.robot.frames.frame_len(),
+                ),
+                (
+                    "robot state dim",
+                    first.robot.states.dim,
+                    t.robot.states.dim,
+                ),
+                (
+                    "robot action dim",
+                    first.robot.actions.dim,
+                    t.robot.actions.dim,
+                ),
+                (
+                    "final pose dim",
+                    first.robot.final_pose.len(),
+                    t.robot.final_pose.len(),
+                ),
             ];
             for (what, a, b) in checks {
                 if a != b {
-                    return Err(CoreError::shape(format!("meta-batch task {i} {what}"), a, b));
+                    return Err(CoreError::shape(
+                        format!("meta-batch task {i} {what}"),
+                        a,
+                        b,
+                    ));
                 }
             }
             if t.robot.gripper.is_empty() != first.robot.gripper.is_empty()
@@ -357,7 +450,11 @@ impl MetaBatch {
                 || t.human.depth.is_some() != first.human.depth.is_some()
                 || t.robot.depth.is_some() != first.robot.depth.is_some()
             {
-                return Err(CoreError::shape(format!("meta-batch task {i}"), "the same optional channels as task 0", "different ones"));
+                return Err(CoreError::shape(
+                    format!("meta-batch task {i}"),
+                    "the same optional channels as task 0",
+                    "different ones",
+                ));
             }
         }
         Ok(())
@@ -365,7 +462,11 @@ impl MetaBatch {
 
     /// Observations of the inner (human) demos, `[N, T, ...]`, with the state set to zero
     /// (`state_dim` columns), as the paper does for human demos.
-    pub fn human_observations<B: Backend>(&self, state_dim: usize, device: &B::Device) -> Observations<B> {
+    pub fn human_observations<B: Backend>(
+        &self,
+        state_dim: usize,
+        device: &B::Device,
+    ) -> Observations<B> {
         let rgb: Vec<_> = self.tasks.iter().map(|t| &t.human.frames).collect();
         let depth: Option<Vec<_>> = self.tasks.iter().map(|t| t.human.depth.as_ref()).collect();
         let t = rgb[0].t;
@@ -378,17 +479,26 @@ impl MetaBatch {
 
     /// Observations of the outer (robot) demos, `[N, T, ...]`, with the robot states.
     pub fn robot_observations<B: Backend>(&self, device: &B::Device) -> Observations<B> {
-        robot_observations(&self.tasks.iter().map(|t| &t.robot).collect::<Vec<_>>(), device)
+        robot_observations(
+            &self.tasks.iter().map(|t| &t.robot).collect::<Vec<_>>(),
+            device,
+        )
     }
 
     /// Supervision of the outer (robot) demos.
     pub fn robot_targets<B: Backend>(&self, device: &B::Device) -> Targets<B> {
-        robot_targets(&self.tasks.iter().map(|t| &t.robot).collect::<Vec<_>>(), device)
+        robot_targets(
+            &self.tasks.iter().map(|t| &t.robot).collect::<Vec<_>>(),
+            device,
+        )
     }
 
     /// Observations and supervision of the inner demos when they carry actions.
     pub fn inner_robot_demos(&self) -> Option<Vec<&RobotDemo>> {
-        self.tasks.iter().map(|t| t.inner_actions.as_ref()).collect()
+        self.tasks
+            .iter()
+            .map(|t| t.inner_actions.as_ref())
+            .collect()
     }
 }
 
@@ -412,14 +522,30 @@ pub fn robot_targets<B: Backend>(demos: &[&RobotDemo], device: &B::Device) -> Ta
     let gripper = if demos[0].gripper.is_empty() {
         None
     } else {
-        let data: Vec<f32> = demos.iter().flat_map(|d| d.gripper.iter().copied()).collect();
+        let data: Vec<f32> = demos
+            .iter()
+            .flat_map(|d| d.gripper.iter().copied())
+            .collect();
         Some(Tensor::from_data(TensorData::new(data, [n, t, 1]), device))
     };
     let pose = |v: Vec<f32>, dim: usize| Tensor::from_data(TensorData::new(v, [n, dim]), device);
-    let mut poses = vec![pose(demos.iter().flat_map(|d| d.final_pose.iter().copied()).collect(), demos[0].final_pose.len())];
+    let mut poses = vec![pose(
+        demos
+            .iter()
+            .flat_map(|d| d.final_pose.iter().copied())
+            .collect(),
+        demos[0].final_pose.len(),
+    )];
     if let Some(c) = &demos[0].contact_pose {
-        let data: Vec<f32> = demos.iter().flat_map(|d| d.contact_pose.clone().unwrap_or_else(|| vec![0.0; c.len()])).collect();
+        let data: Vec<f32> = demos
+            .iter()
+            .flat_map(|d| d.contact_pose.clone().unwrap_or_else(|| vec![0.0; c.len()]))
+            .collect();
         poses.push(pose(data, c.len()));
     }
-    Targets { actions: stack_sequences(&actions, device), gripper, poses }
+    Targets {
+        actions: stack_sequences(&actions, device),
+        gripper,
+        poses,
+    }
 }

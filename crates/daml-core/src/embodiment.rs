@@ -24,11 +24,17 @@ impl Default for Pose {
 
 impl Pose {
     /// The identity transform.
-    pub const IDENTITY: Pose = Pose { translation: [0.0; 3], rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] };
+    pub const IDENTITY: Pose = Pose {
+        translation: [0.0; 3],
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    };
 
     /// A pure translation.
     pub fn from_translation(t: [f64; 3]) -> Pose {
-        Pose { translation: t, ..Pose::IDENTITY }
+        Pose {
+            translation: t,
+            ..Pose::IDENTITY
+        }
     }
 
     /// Rotation of `angle` radians about the unit `axis`, then translation `t`.
@@ -61,10 +67,15 @@ impl Pose {
         let mut r = [[0.0; 3]; 3];
         for (i, row) in r.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = (0..3).map(|k| self.rotation[i][k] * other.rotation[k][j]).sum();
+                *v = (0..3)
+                    .map(|k| self.rotation[i][k] * other.rotation[k][j])
+                    .sum();
             }
         }
-        Pose { translation: self.transform_point(other.translation), rotation: r }
+        Pose {
+            translation: self.transform_point(other.translation),
+            rotation: r,
+        }
     }
 
     /// Rotates a vector.
@@ -80,22 +91,39 @@ impl Pose {
     /// Transforms a point.
     pub fn transform_point(&self, p: [f64; 3]) -> [f64; 3] {
         let q = self.rotate(p);
-        [q[0] + self.translation[0], q[1] + self.translation[1], q[2] + self.translation[2]]
+        [
+            q[0] + self.translation[0],
+            q[1] + self.translation[1],
+            q[2] + self.translation[2],
+        ]
     }
 
     /// The inverse transform.
     pub fn inverse(&self) -> Pose {
         let r = &self.rotation;
-        let rt = [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]];
-        let inv = Pose { translation: [0.0; 3], rotation: rt };
+        let rt = [
+            [r[0][0], r[1][0], r[2][0]],
+            [r[0][1], r[1][1], r[2][1]],
+            [r[0][2], r[1][2], r[2][2]],
+        ];
+        let inv = Pose {
+            translation: [0.0; 3],
+            rotation: rt,
+        };
         let t = inv.rotate(self.translation);
-        Pose { translation: [-t[0], -t[1], -t[2]], rotation: rt }
+        Pose {
+            translation: [-t[0], -t[1], -t[2]],
+            rotation: rt,
+        }
     }
 
     /// Axis-angle vector (axis * angle) of the rotation from `self` to `target`, in the
     /// base frame: the angular error a resolved-rate controller drives to zero.
     pub fn rotation_error_to(&self, target: &Pose) -> [f64; 3] {
-        let rel = target.compose(&Pose { translation: [0.0; 3], rotation: self.inverse().rotation });
+        let rel = target.compose(&Pose {
+            translation: [0.0; 3],
+            rotation: self.inverse().rotation,
+        });
         let r = rel.rotation;
         let cos = ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0);
         let angle = cos.acos();
@@ -106,7 +134,11 @@ impl Pose {
                 return [0.0; 3];
             }
             // angle ~ pi: axis from the diagonal.
-            let axis = [((r[0][0] + 1.0) / 2.0).max(0.0).sqrt(), ((r[1][1] + 1.0) / 2.0).max(0.0).sqrt(), ((r[2][2] + 1.0) / 2.0).max(0.0).sqrt()];
+            let axis = [
+                ((r[0][0] + 1.0) / 2.0).max(0.0).sqrt(),
+                ((r[1][1] + 1.0) / 2.0).max(0.0).sqrt(),
+                ((r[2][2] + 1.0) / 2.0).max(0.0).sqrt(),
+            ];
             return [axis[0] * angle, axis[1] * angle, axis[2] * angle];
         }
         let k = angle / (2.0 * s);
@@ -188,22 +220,39 @@ pub trait Embodiment: Send + Sync {
     /// Damped-least-squares resolved-rate control: joint velocities realising `twist`
     /// at `q`, `qdot = J^T (J J^T + damping^2 I)^-1 v`, scaled down together so that
     /// no joint exceeds its velocity limit.
-    fn twist_to_joint_velocities(&self, q: &[f64], twist: &Twist, damping: f64) -> Result<Vec<f64>> {
+    fn twist_to_joint_velocities(
+        &self,
+        q: &[f64],
+        twist: &Twist,
+        damping: f64,
+    ) -> Result<Vec<f64>> {
         let jac = self.jacobian(q)?;
         let v = twist.to_array();
         let mut a = [[0.0; 6]; 6];
         for (i, row) in a.iter_mut().enumerate() {
             for (j, x) in row.iter_mut().enumerate() {
-                *x = jac.iter().map(|c| c[i] * c[j]).sum::<f64>() + if i == j { damping * damping } else { 0.0 };
+                *x = jac.iter().map(|c| c[i] * c[j]).sum::<f64>()
+                    + if i == j { damping * damping } else { 0.0 };
             }
         }
-        let y = solve6(a, v).ok_or_else(|| CoreError::Unsupported(format!("{}: singular damped Jacobian", self.name())))?;
-        let mut qdot: Vec<f64> = jac.iter().map(|c| (0..6).map(|i| c[i] * y[i]).sum()).collect();
+        let y = solve6(a, v).ok_or_else(|| {
+            CoreError::Unsupported(format!("{}: singular damped Jacobian", self.name()))
+        })?;
+        let mut qdot: Vec<f64> = jac
+            .iter()
+            .map(|c| (0..6).map(|i| c[i] * y[i]).sum())
+            .collect();
         let limits = self.joint_limits();
         let scale = qdot
             .iter()
             .zip(limits)
-            .map(|(v, l)| if v.abs() > l.velocity { l.velocity / v.abs() } else { 1.0 })
+            .map(|(v, l)| {
+                if v.abs() > l.velocity {
+                    l.velocity / v.abs()
+                } else {
+                    1.0
+                }
+            })
             .fold(1.0f64, f64::min);
         qdot.iter_mut().for_each(|v| *v *= scale);
         Ok(qdot)
@@ -266,6 +315,9 @@ mod tests {
         let delta = Pose::from_axis_angle([0.0, 0.0, 1.0], 0.4, [0.0; 3]);
         let b = delta.compose(&a);
         let e = a.rotation_error_to(&b);
-        assert!((e[2] - 0.4).abs() < 1e-9 && e[0].abs() < 1e-9 && e[1].abs() < 1e-9, "{e:?}");
+        assert!(
+            (e[2] - 0.4).abs() < 1e-9 && e[0].abs() < 1e-9 && e[1].abs() < 1e-9,
+            "{e:?}"
+        );
     }
 }

@@ -26,8 +26,9 @@ pub mod policy;
 pub mod registry;
 
 pub use config::{parse_json_config, parse_toml_config, read_toml_config};
-pub use demo::{robot_observations, robot_targets, 
-    DemoMeta, Frames, HumanDemo, MetaBatch, RobotDemo, Sequence, TaskDemos, TaskInfo,
+pub use demo::{
+    robot_observations, robot_targets, DemoMeta, Frames, HumanDemo, MetaBatch, RobotDemo, Sequence,
+    TaskDemos, TaskInfo,
 };
 pub use embodiment::{Embodiment, JointLimit, Pose, Twist};
 pub use error::{CoreError, Result};

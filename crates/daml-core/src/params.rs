@@ -52,7 +52,12 @@ pub struct ParamSpec {
 impl ParamSpec {
     /// A new spec.
     pub fn new(name: impl Into<String>, shape: &[usize], adapt: bool, init: Init) -> Self {
-        ParamSpec { name: name.into(), shape: shape.to_vec(), adapt, init }
+        ParamSpec {
+            name: name.into(),
+            shape: shape.to_vec(),
+            adapt,
+            init,
+        }
     }
 
     /// Number of scalar values.
@@ -81,25 +86,43 @@ impl ParamValues {
                 match s.init {
                     Init::Zeros => vec![0.0; n],
                     Init::Ones => vec![1.0; n],
-                    Init::Normal { std } => (0..n).map(|_| std * standard_normal(&mut rng)).collect(),
-                    Init::Uniform { bound } => (0..n).map(|_| rng.random_range(-bound..=bound)).collect(),
+                    Init::Normal { std } => {
+                        (0..n).map(|_| std * standard_normal(&mut rng)).collect()
+                    }
+                    Init::Uniform { bound } => {
+                        (0..n).map(|_| rng.random_range(-bound..=bound)).collect()
+                    }
                 }
             })
             .collect();
-        ParamValues { specs: specs.to_vec(), values }
+        ParamValues {
+            specs: specs.to_vec(),
+            values,
+        }
     }
 
     /// Checks that the values fit the specs (count, lengths, finiteness).
     pub fn validate(&self) -> Result<()> {
         if self.specs.len() != self.values.len() {
-            return Err(CoreError::shape("parameter set", format!("{} tensors", self.specs.len()), self.values.len()));
+            return Err(CoreError::shape(
+                "parameter set",
+                format!("{} tensors", self.specs.len()),
+                self.values.len(),
+            ));
         }
         for (s, v) in self.specs.iter().zip(&self.values) {
             if s.numel() != v.len() {
-                return Err(CoreError::shape(format!("parameter {}", s.name), format!("{:?} = {} values", s.shape, s.numel()), v.len()));
+                return Err(CoreError::shape(
+                    format!("parameter {}", s.name),
+                    format!("{:?} = {} values", s.shape, s.numel()),
+                    v.len(),
+                ));
             }
             if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-                return Err(CoreError::NonFinite { what: format!("parameter {}", s.name), value: *x as f64 });
+                return Err(CoreError::NonFinite {
+                    what: format!("parameter {}", s.name),
+                    value: *x as f64,
+                });
             }
         }
         Ok(())
@@ -109,11 +132,19 @@ impl ParamValues {
     /// a checkpoint into a model built from a config.
     pub fn check_specs(&self, specs: &[ParamSpec], what: &str) -> Result<()> {
         if self.specs.len() != specs.len() {
-            return Err(CoreError::shape(what, format!("{} parameters", specs.len()), self.specs.len()));
+            return Err(CoreError::shape(
+                what,
+                format!("{} parameters", specs.len()),
+                self.specs.len(),
+            ));
         }
         for (a, b) in self.specs.iter().zip(specs) {
             if a.name != b.name || a.shape != b.shape {
-                return Err(CoreError::shape(format!("{what} parameter {}", b.name), format!("{} {:?}", b.name, b.shape), format!("{} {:?}", a.name, a.shape)));
+                return Err(CoreError::shape(
+                    format!("{what} parameter {}", b.name),
+                    format!("{} {:?}", b.name, b.shape),
+                    format!("{} {:?}", a.name, a.shape),
+                ));
             }
         }
         Ok(())
@@ -189,7 +220,13 @@ impl<B: Backend> ParamSet<B> {
     /// Parameter `i` reshaped to `[R, ..shape]`, `D = 1 + shape.len()`.
     pub fn get<const D: usize>(&self, i: usize) -> Tensor<B, D> {
         let spec = &self.specs[i];
-        debug_assert_eq!(D, spec.shape.len() + 1, "parameter {} has rank {}", spec.name, spec.shape.len());
+        debug_assert_eq!(
+            D,
+            spec.shape.len() + 1,
+            "parameter {} has rank {}",
+            spec.name,
+            spec.shape.len()
+        );
         let r = self.tensors[i].dims()[0];
         let mut shape = [0usize; D];
         shape[0] = r;
@@ -200,14 +237,27 @@ impl<B: Backend> ParamSet<B> {
     /// Parameter called `name` reshaped to `[R, ..shape]`. Panics if absent (a programming error:
     /// names come from the same component's specs).
     pub fn named<const D: usize>(&self, name: &str) -> Tensor<B, D> {
-        let i = self.index_of(name).unwrap_or_else(|| panic!("no parameter named {name}"));
+        let i = self
+            .index_of(name)
+            .unwrap_or_else(|| panic!("no parameter named {name}"));
         self.get(i)
     }
 
     /// Applies `f` to every tensor.
-    pub fn map<B2: Backend>(&self, mut f: impl FnMut(&ParamSpec, Tensor<B, 2>) -> Tensor<B2, 2>) -> ParamSet<B2> {
-        let tensors = self.specs.iter().zip(&self.tensors).map(|(s, t)| f(s, t.clone())).collect();
-        ParamSet { specs: self.specs.clone(), tensors }
+    pub fn map<B2: Backend>(
+        &self,
+        mut f: impl FnMut(&ParamSpec, Tensor<B, 2>) -> Tensor<B2, 2>,
+    ) -> ParamSet<B2> {
+        let tensors = self
+            .specs
+            .iter()
+            .zip(&self.tensors)
+            .map(|(s, t)| f(s, t.clone()))
+            .collect();
+        ParamSet {
+            specs: self.specs.clone(),
+            tensors,
+        }
     }
 
     /// Downloads the values (of the first row of each tensor).
@@ -217,9 +267,17 @@ impl<B: Backend> ParamSet<B> {
             .iter()
             .map(|t| {
                 let n = t.dims()[1];
-                t.clone().slice([0..1, 0..n]).into_data().convert::<f32>().to_vec::<f32>().expect("f32 data")
+                t.clone()
+                    .slice([0..1, 0..n])
+                    .into_data()
+                    .convert::<f32>()
+                    .to_vec::<f32>()
+                    .expect("f32 data")
             })
             .collect();
-        ParamValues { specs: self.specs.to_vec(), values }
+        ParamValues {
+            specs: self.specs.to_vec(),
+            values,
+        }
     }
 }

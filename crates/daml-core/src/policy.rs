@@ -85,7 +85,11 @@ pub trait Policy<B: Backend> {
 
     /// Behavioural-cloning loss per demo `[N]` (negative log-likelihood or regression
     /// loss, plus gripper cross-entropy), averaged over time.
-    fn behaviour_cloning_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1>;
+    fn behaviour_cloning_loss(
+        &self,
+        output: &PolicyOutput<B>,
+        targets: &Targets<B>,
+    ) -> Tensor<B, 1>;
 
     /// Auxiliary pose loss per demo `[N]` (zero-sized policies return zeros). Part of the
     /// meta-objective only; never used by the inner step.
@@ -95,7 +99,11 @@ pub trait Policy<B: Backend> {
         for (pred, target) in output.poses.iter().zip(&targets.poses) {
             let [_, t, p] = pred.dims();
             let target: Tensor<B, 3> = target.clone().reshape([n, 1, p]);
-            let err = (pred.clone() - target).powi_scalar(2).sum_dim(2).sum_dim(1).reshape([n]);
+            let err = (pred.clone() - target)
+                .powi_scalar(2)
+                .sum_dim(2)
+                .sum_dim(1)
+                .reshape([n]);
             total = total + err.div_scalar((t * p) as f32);
         }
         total
@@ -103,5 +111,10 @@ pub trait Policy<B: Backend> {
 
     /// Picks one action per demo and step from the distribution: the regression mean, or
     /// for a mixture the most probable of `samples` draws. Returns `[N * T * A]` values.
-    fn select_actions(&self, output: &PolicyOutput<B>, samples: usize, seed: u64) -> Result<Vec<f32>>;
+    fn select_actions(
+        &self,
+        output: &PolicyOutput<B>,
+        samples: usize,
+        seed: u64,
+    ) -> Result<Vec<f32>>;
 }

@@ -23,25 +23,39 @@ struct Entry<F> {
 impl<F> Registry<F> {
     /// An empty registry for plugins of `kind` (used in error messages).
     pub fn new(kind: &'static str) -> Self {
-        Registry { kind, entries: Vec::new() }
+        Registry {
+            kind,
+            entries: Vec::new(),
+        }
     }
 
     /// Adds an entry; a name registered twice is an error.
     pub fn register(&mut self, name: &str, description: &str, value: F) -> Result<&mut Self> {
         if self.entries.iter().any(|e| e.name == name) {
-            return Err(CoreError::Unsupported(format!("{} '{name}' is registered twice", self.kind)));
+            return Err(CoreError::Unsupported(format!(
+                "{} '{name}' is registered twice",
+                self.kind
+            )));
         }
-        self.entries.push(Entry { name: name.into(), description: description.into(), value });
+        self.entries.push(Entry {
+            name: name.into(),
+            description: description.into(),
+            value,
+        });
         Ok(self)
     }
 
     /// The entry called `name`.
     pub fn get(&self, name: &str) -> Result<&F> {
-        self.entries.iter().find(|e| e.name == name).map(|e| &e.value).ok_or_else(|| CoreError::UnknownPlugin {
-            kind: self.kind.into(),
-            name: name.into(),
-            available: self.names().join(", "),
-        })
+        self.entries
+            .iter()
+            .find(|e| e.name == name)
+            .map(|e| &e.value)
+            .ok_or_else(|| CoreError::UnknownPlugin {
+                kind: self.kind.into(),
+                name: name.into(),
+                available: self.names().join(", "),
+            })
     }
 
     /// Registered names, in registration order.
@@ -51,7 +65,10 @@ impl<F> Registry<F> {
 
     /// `(name, description)` pairs, for `--help`-style listings.
     pub fn describe(&self) -> Vec<(&str, &str)> {
-        self.entries.iter().map(|e| (e.name.as_str(), e.description.as_str())).collect()
+        self.entries
+            .iter()
+            .map(|e| (e.name.as_str(), e.description.as_str()))
+            .collect()
     }
 
     /// The plugin kind.
@@ -71,7 +88,10 @@ mod tests {
         r.register("b", "second", || 2).unwrap();
         assert_eq!((r.get("b").unwrap())(), 2);
         let msg = r.get("c").unwrap_err().to_string();
-        assert!(msg.contains("unknown loss 'c'") && msg.contains("a, b"), "{msg}");
+        assert!(
+            msg.contains("unknown loss 'c'") && msg.contains("a, b"),
+            "{msg}"
+        );
         assert!(r.register("a", "again", || 3).is_err());
     }
 }

@@ -19,7 +19,12 @@ pub struct AdamConfig {
 
 impl Default for AdamConfig {
     fn default() -> Self {
-        AdamConfig { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+        AdamConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
     }
 }
 
@@ -47,7 +52,12 @@ impl<B: Backend> Adam<B> {
     /// Zero moments shaped like `params`.
     pub fn new(config: AdamConfig, params: &[Tensor<B, 2>]) -> Self {
         let zeros = |p: &Tensor<B, 2>| Tensor::zeros(p.dims(), &p.device());
-        Adam { config, m: params.iter().map(zeros).collect(), v: params.iter().map(zeros).collect(), t: 0 }
+        Adam {
+            config,
+            m: params.iter().map(zeros).collect(),
+            v: params.iter().map(zeros).collect(),
+            t: 0,
+        }
     }
 
     /// One update of every parameter with its gradient.
@@ -58,8 +68,10 @@ impl<B: Backend> Adam<B> {
         let bc2 = 1.0 - c.beta2.powi(self.t as i32);
         for (i, g) in grads.into_iter().enumerate() {
             let m = self.m[i].clone().mul_scalar(c.beta1) + g.clone().mul_scalar(1.0 - c.beta1);
-            let v = self.v[i].clone().mul_scalar(c.beta2) + g.powi_scalar(2).mul_scalar(1.0 - c.beta2);
-            let update = m.clone().div_scalar(bc1) / v.clone().div_scalar(bc2).sqrt().add_scalar(c.eps);
+            let v =
+                self.v[i].clone().mul_scalar(c.beta2) + g.powi_scalar(2).mul_scalar(1.0 - c.beta2);
+            let update =
+                m.clone().div_scalar(bc1) / v.clone().div_scalar(bc2).sqrt().add_scalar(c.eps);
             params[i] = params[i].clone() - update.mul_scalar(c.lr);
             self.m[i] = m;
             self.v[i] = v;
@@ -68,20 +80,50 @@ impl<B: Backend> Adam<B> {
 
     /// Downloads the state.
     pub fn state(&self) -> AdamState {
-        let host = |t: &Tensor<B, 2>| t.clone().into_data().convert::<f32>().to_vec::<f32>().expect("f32 data");
-        AdamState { m: self.m.iter().map(host).collect(), v: self.v.iter().map(host).collect(), t: self.t }
+        let host = |t: &Tensor<B, 2>| {
+            t.clone()
+                .into_data()
+                .convert::<f32>()
+                .to_vec::<f32>()
+                .expect("f32 data")
+        };
+        AdamState {
+            m: self.m.iter().map(host).collect(),
+            v: self.v.iter().map(host).collect(),
+            t: self.t,
+        }
     }
 
     /// Restores a state for parameters shaped like `params`; `None` if the shapes differ.
-    pub fn from_state(config: AdamConfig, state: &AdamState, params: &[Tensor<B, 2>]) -> Option<Self> {
+    pub fn from_state(
+        config: AdamConfig,
+        state: &AdamState,
+        params: &[Tensor<B, 2>],
+    ) -> Option<Self> {
         if state.m.len() != params.len() || state.v.len() != params.len() {
             return None;
         }
         let up = |v: &Vec<f32>, p: &Tensor<B, 2>| {
-            (v.len() == p.dims().iter().product::<usize>()).then(|| Tensor::from_data(TensorData::new(v.clone(), p.dims()), &p.device()))
+            (v.len() == p.dims().iter().product::<usize>())
+                .then(|| Tensor::from_data(TensorData::new(v.clone(), p.dims()), &p.device()))
         };
-        let m = state.m.iter().zip(params).map(|(v, p)| up(v, p)).collect::<Option<Vec<_>>>()?;
-        let v = state.v.iter().zip(params).map(|(v, p)| up(v, p)).collect::<Option<Vec<_>>>()?;
-        Some(Adam { config, m, v, t: state.t })
+        let m = state
+            .m
+            .iter()
+            .zip(params)
+            .map(|(v, p)| up(v, p))
+            .collect::<Option<Vec<_>>>()?;
+        let v = state
+            .v
+            .iter()
+            .zip(params)
+            .map(|(v, p)| up(v, p))
+            .collect::<Option<Vec<_>>>()?;
+        Some(Adam {
+            config,
+            m,
+            v,
+            t: state.t,
+        })
     }
 }

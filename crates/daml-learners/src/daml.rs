@@ -5,8 +5,8 @@ use std::sync::Arc;
 use burn_autodiff::Autodiff;
 use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor, TensorData};
 use daml_core::{
-    Action, AdaptationLoss, AdaptedPolicy, CoreError, HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats,
-    Observations, ParamSet, ParamSpec, ParamValues, Policy, Targets,
+    Action, AdaptationLoss, AdaptedPolicy, CoreError, HumanDemo, LossInput, MetaBatch, MetaLearner,
+    MetaStepStats, Observations, ParamSet, ParamSpec, ParamValues, Policy, Targets,
 };
 use daml_losses::{builtin_losses, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -27,7 +27,10 @@ pub struct LossSelection {
 
 impl Default for LossSelection {
     fn default() -> Self {
-        LossSelection { name: "temporal".into(), options: serde_json::Value::Null }
+        LossSelection {
+            name: "temporal".into(),
+            options: serde_json::Value::Null,
+        }
     }
 }
 
@@ -79,18 +82,28 @@ impl DamlConfig {
     pub fn validate(&self) -> Result<(), LearnerError> {
         self.policy.validate()?;
         if self.inner_steps == 0 {
-            return Err(LearnerError::Config("inner_steps must be at least 1".into()));
+            return Err(LearnerError::Config(
+                "inner_steps must be at least 1".into(),
+            ));
         }
         if !(self.inner_lr.is_finite() && self.inner_lr > 0.0) {
-            return Err(LearnerError::Config(format!("inner_lr must be positive, got {}", self.inner_lr)));
+            return Err(LearnerError::Config(format!(
+                "inner_lr must be positive, got {}",
+                self.inner_lr
+            )));
         }
         if let Some(c) = self.inner_grad_clip {
             if !(c.is_finite() && c > 0.0) {
-                return Err(LearnerError::Config(format!("inner_grad_clip must be positive, got {c}")));
+                return Err(LearnerError::Config(format!(
+                    "inner_grad_clip must be positive, got {c}"
+                )));
             }
         }
         if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
-            return Err(LearnerError::Config(format!("adam.lr must be positive, got {}", self.adam.lr)));
+            return Err(LearnerError::Config(format!(
+                "adam.lr must be positive, got {}",
+                self.adam.lr
+            )));
         }
         Ok(())
     }
@@ -171,7 +184,11 @@ where
 {
     let (n, _) = obs.batch_dims();
     let lift5 = |t: &Tensor<AB::InnerBackend, 5>| Tensor::<AB, 5>::from_inner(t.clone());
-    let obs_ab = Observations { rgb: lift5(&obs.rgb), depth: obs.depth.as_ref().map(lift5), state: Tensor::from_inner(obs.state.clone()) };
+    let obs_ab = Observations {
+        rgb: lift5(&obs.rgb),
+        depth: obs.depth.as_ref().map(lift5),
+        state: Tensor::from_inner(obs.state.clone()),
+    };
     let targets_ab = targets.map(|t| Targets {
         actions: Tensor::from_inner(t.actions.clone()),
         gripper: t.gripper.clone().map(Tensor::from_inner),
@@ -183,28 +200,51 @@ where
         .tensors()
         .iter()
         .zip(specs.iter())
-        .map(|(t, s)| if s.adapt && t.dims()[0] == 1 && n > 1 { t.clone().repeat_dim(0, n) } else { t.clone() })
+        .map(|(t, s)| {
+            if s.adapt && t.dims()[0] == 1 && n > 1 {
+                t.clone().repeat_dim(0, n)
+            } else {
+                t.clone()
+            }
+        })
         .collect();
     let mut first_loss = f64::NAN;
     for k in 0..steps {
         let lifted = ParamSet::new(
             specs.clone(),
-            phi.iter().zip(specs.iter()).map(|(t, s)| {
-                let t = Tensor::<AB, 2>::from_inner(t.clone());
-                if s.adapt { t.require_grad() } else { t }
-            }).collect(),
+            phi.iter()
+                .zip(specs.iter())
+                .map(|(t, s)| {
+                    let t = Tensor::<AB, 2>::from_inner(t.clone());
+                    if s.adapt {
+                        t.require_grad()
+                    } else {
+                        t
+                    }
+                })
+                .collect(),
         );
         let out = policy.forward(&lifted, &obs_ab);
         let behaviour_cloning = match (&targets_ab, loss.needs_actions()) {
             (Some(t), true) => Some(policy.behaviour_cloning_loss(&out, t)),
             _ => None,
         };
-        let l = loss.loss(&psi_ab, &LossInput { features: out.features, hidden: out.hidden, behaviour_cloning })?;
+        let l = loss.loss(
+            &psi_ab,
+            &LossInput {
+                features: out.features,
+                hidden: out.hidden,
+                behaviour_cloning,
+            },
+        )?;
         let total = l.sum();
         if k == 0 {
             first_loss = total.clone().inner().into_scalar().elem::<f64>() / n as f64;
             if !first_loss.is_finite() {
-                return Err(CoreError::NonFinite { what: format!("inner adaptation loss '{}'", loss.name()), value: first_loss });
+                return Err(CoreError::NonFinite {
+                    what: format!("inner adaptation loss '{}'", loss.name()),
+                    value: first_loss,
+                });
             }
         }
         let grads = total.backward();
@@ -234,14 +274,18 @@ use burn_tensor::ElementConversion;
 type Inner<B> = Autodiff<B>;
 type Outer<B> = Autodiff<Autodiff<B>>;
 
-impl<B: Backend> Daml<B, ConvPolicy> {
+impl<B: daml_nn::PatchBackend> Daml<B, ConvPolicy> {
     /// Builds DAML with the paper's [`ConvPolicy`] and a loss from the built-in registry.
     pub fn new(config: DamlConfig, device: &B::Device) -> Result<Self, LearnerError> {
         config.validate()?;
         let policy = ConvPolicy::new(config.policy.clone())?;
         let registry = builtin_losses::<B>();
         let ctor = registry.get(&config.loss.name)?;
-        let loss = ctor(&LossSpec { feature_dim: config.policy.feature_dim(), hidden_dim: config.policy.hidden_dim(), options: &config.loss.options })?;
+        let loss = ctor(&LossSpec {
+            feature_dim: config.policy.feature_dim(),
+            hidden_dim: config.policy.hidden_dim(),
+            options: &config.loss.options,
+        })?;
         let theta = policy.init_values(config.seed)?;
         Self::with_parts(config, policy, loss, theta, device)
     }
@@ -256,7 +300,13 @@ impl<B: Backend> Daml<B, ConvPolicy> {
 
 impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     /// Builds DAML from a policy, a loss and initial policy values (for custom plugins).
-    pub fn with_parts(config: DamlConfig, policy: P, loss: Box<dyn NestedLoss<B>>, theta: ParamValues, device: &B::Device) -> Result<Self, LearnerError> {
+    pub fn with_parts(
+        config: DamlConfig,
+        policy: P,
+        loss: Box<dyn NestedLoss<B>>,
+        theta: ParamValues,
+        device: &B::Device,
+    ) -> Result<Self, LearnerError> {
         config.validate()?;
         let theta_specs: Arc<[ParamSpec]> = Policy::<B>::param_specs(&policy).to_vec().into();
         theta.check_specs(&theta_specs, "policy initialisation")?;
@@ -266,10 +316,23 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         let mut params: Vec<Tensor<B, 2>> = theta.to_param_set::<B>(device).into_tensors();
         params.extend(psi.to_param_set::<B>(device).into_tensors());
         if config.learn_inner_lr {
-            params.push(Tensor::from_data(TensorData::new(vec![config.inner_lr], [1, 1]), device));
+            params.push(Tensor::from_data(
+                TensorData::new(vec![config.inner_lr], [1, 1]),
+                device,
+            ));
         }
         let adam = Adam::new(config.adam, &params);
-        Ok(Daml { config, policy, loss, theta_specs, psi_specs, params, adam, step: 0, device: device.clone() })
+        Ok(Daml {
+            config,
+            policy,
+            loss,
+            theta_specs,
+            psi_specs,
+            params,
+            adam,
+            step: 0,
+            device: device.clone(),
+        })
     }
 
     /// The config.
@@ -298,11 +361,18 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         self.theta_specs.len()
     }
 
-    fn split<BB: Backend>(&self, all: Vec<Tensor<BB, 2>>) -> (ParamSet<BB>, ParamSet<BB>, Option<Tensor<BB, 2>>) {
+    fn split<BB: Backend>(
+        &self,
+        all: Vec<Tensor<BB, 2>>,
+    ) -> (ParamSet<BB>, ParamSet<BB>, Option<Tensor<BB, 2>>) {
         let mut it = all.into_iter();
         let theta = (&mut it).take(self.theta_specs.len()).collect();
         let psi = (&mut it).take(self.psi_specs.len()).collect();
-        (ParamSet::new(self.theta_specs.clone(), theta), ParamSet::new(self.psi_specs.clone(), psi), it.next())
+        (
+            ParamSet::new(self.theta_specs.clone(), theta),
+            ParamSet::new(self.psi_specs.clone(), psi),
+            it.next(),
+        )
     }
 
     fn step_size<BB: Backend>(&self, learned: Option<Tensor<BB, 2>>) -> StepSize<BB> {
@@ -313,18 +383,34 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     }
 
     /// The inner demos' observations and (for losses that need actions) targets.
-    fn inner_data<BB: Backend<Device = B::Device>>(&self, batch: &MetaBatch) -> daml_core::Result<(Observations<BB>, Option<Targets<BB>>)> {
+    fn inner_data<BB: Backend<Device = B::Device>>(
+        &self,
+        batch: &MetaBatch,
+    ) -> daml_core::Result<(Observations<BB>, Option<Targets<BB>>)> {
         if AdaptationLoss::<B>::needs_actions(&*self.loss) {
             let demos = batch.inner_robot_demos().ok_or_else(|| {
-                CoreError::Unsupported(format!("adaptation loss '{}' needs inner demos with actions", AdaptationLoss::<B>::name(&*self.loss)))
+                CoreError::Unsupported(format!(
+                    "adaptation loss '{}' needs inner demos with actions",
+                    AdaptationLoss::<B>::name(&*self.loss)
+                ))
             })?;
-            Ok((daml_core::robot_observations(&demos, &self.device), Some(daml_core::robot_targets(&demos, &self.device))))
+            Ok((
+                daml_core::robot_observations(&demos, &self.device),
+                Some(daml_core::robot_targets(&demos, &self.device)),
+            ))
         } else {
-            Ok((batch.human_observations(self.config.policy.state_dim, &self.device), None))
+            Ok((
+                batch.human_observations(self.config.policy.state_dim, &self.device),
+                None,
+            ))
         }
     }
 
-    fn outer_loss<BB: Backend<Device = B::Device>>(&self, phi: &ParamSet<BB>, batch: &MetaBatch) -> (Tensor<BB, 1>, Tensor<BB, 1>, Tensor<BB, 1>)
+    fn outer_loss<BB: Backend<Device = B::Device>>(
+        &self,
+        phi: &ParamSet<BB>,
+        batch: &MetaBatch,
+    ) -> (Tensor<BB, 1>, Tensor<BB, 1>, Tensor<BB, 1>)
     where
         P: Policy<BB>,
     {
@@ -353,13 +439,25 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             }
         }
         if p.depth != first.robot.depth.is_some() || p.depth != first.human.depth.is_some() {
-            return Err(CoreError::shape("meta-batch depth frames", if p.depth { "present" } else { "absent" }, "the opposite"));
+            return Err(CoreError::shape(
+                "meta-batch depth frames",
+                if p.depth { "present" } else { "absent" },
+                "the opposite",
+            ));
         }
         if p.gripper && first.robot.gripper.is_empty() {
-            return Err(CoreError::shape("meta-batch gripper commands", "present (the policy has a gripper head)", "absent"));
+            return Err(CoreError::shape(
+                "meta-batch gripper commands",
+                "present (the policy has a gripper head)",
+                "absent",
+            ));
         }
         if first.robot.final_pose.len() != p.pose_dim && !p.aux_poses.is_empty() {
-            return Err(CoreError::shape("meta-batch final pose", p.pose_dim, first.robot.final_pose.len()));
+            return Err(CoreError::shape(
+                "meta-batch final pose",
+                p.pose_dim,
+                first.robot.final_pose.len(),
+            ));
         }
         Ok(())
     }
@@ -367,7 +465,11 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     /// The meta-loss of a batch and its exact second-order gradients, without updating.
     pub fn meta_gradients(&self, batch: &MetaBatch) -> daml_core::Result<MetaGradients<B>> {
         self.check_batch(batch)?;
-        let tracked: Vec<Tensor<Inner<B>, 2>> = self.params.iter().map(|p| Tensor::from_inner(p.clone()).require_grad()).collect();
+        let tracked: Vec<Tensor<Inner<B>, 2>> = self
+            .params
+            .iter()
+            .map(|p| Tensor::from_inner(p.clone()).require_grad())
+            .collect();
         let (theta, psi, alpha) = self.split(tracked.clone());
         let (obs, targets) = self.inner_data::<Inner<B>>(batch)?;
         let (phi, inner_loss) = inner_adapt::<Outer<B>, P>(
@@ -389,18 +491,32 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             inner_loss,
         };
         if !stats.meta_loss.is_finite() {
-            return Err(CoreError::NonFinite { what: "meta-loss".into(), value: stats.meta_loss });
+            return Err(CoreError::NonFinite {
+                what: "meta-loss".into(),
+                value: stats.meta_loss,
+            });
         }
         let grads = meta.backward();
-        let mut all: Vec<Tensor<B, 2>> =
-            tracked.iter().map(|t| t.grad(&grads).unwrap_or_else(|| Tensor::zeros(t.dims(), &self.device))).collect();
+        let mut all: Vec<Tensor<B, 2>> = tracked
+            .iter()
+            .map(|t| {
+                t.grad(&grads)
+                    .unwrap_or_else(|| Tensor::zeros(t.dims(), &self.device))
+            })
+            .collect();
         if self.config.freeze_loss {
-            for g in &mut all[self.theta_specs.len()..self.theta_specs.len() + self.psi_specs.len()] {
+            for g in &mut all[self.theta_specs.len()..self.theta_specs.len() + self.psi_specs.len()]
+            {
                 *g = g.zeros_like();
             }
         }
         let (theta, psi, alpha) = self.split(all);
-        Ok(MetaGradients { stats, theta: theta.into_tensors(), psi: psi.into_tensors(), inner_lr: alpha })
+        Ok(MetaGradients {
+            stats,
+            theta: theta.into_tensors(),
+            psi: psi.into_tensors(),
+            inner_lr: alpha,
+        })
     }
 
     /// Applies one Adam step with the given gradients; non-finite gradients are refused
@@ -410,11 +526,21 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         let psi_start = all.len();
         all.extend(grads.psi);
         all.extend(grads.inner_lr);
-        let total: f64 = all.iter().map(|g| g.clone().powi_scalar(2).sum().into_scalar().elem::<f64>()).sum();
+        let total: f64 = all
+            .iter()
+            .map(|g| g.clone().powi_scalar(2).sum().into_scalar().elem::<f64>())
+            .sum();
         if !total.is_finite() {
-            return Err(CoreError::NonFinite { what: "meta-gradient norm".into(), value: total });
+            return Err(CoreError::NonFinite {
+                what: "meta-gradient norm".into(),
+                value: total,
+            });
         }
-        let frozen: Vec<Tensor<B, 2>> = if self.config.freeze_loss { self.params[psi_start..psi_start + self.psi_specs.len()].to_vec() } else { Vec::new() };
+        let frozen: Vec<Tensor<B, 2>> = if self.config.freeze_loss {
+            self.params[psi_start..psi_start + self.psi_specs.len()].to_vec()
+        } else {
+            Vec::new()
+        };
         self.adam.step(&mut self.params, all);
         for (i, p) in frozen.into_iter().enumerate() {
             self.params[psi_start + i] = p;
@@ -443,17 +569,23 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
 
     /// Replaces parameters and optimiser state with a checkpointed state.
     pub fn load_state(&mut self, state: &DamlState) -> Result<(), LearnerError> {
-        state.theta.check_specs(&self.theta_specs, "checkpoint theta")?;
+        state
+            .theta
+            .check_specs(&self.theta_specs, "checkpoint theta")?;
         state.psi.check_specs(&self.psi_specs, "checkpoint psi")?;
         state.theta.validate()?;
         state.psi.validate()?;
         let mut params = state.theta.to_param_set::<B>(&self.device).into_tensors();
         params.extend(state.psi.to_param_set::<B>(&self.device).into_tensors());
         if self.config.learn_inner_lr {
-            params.push(Tensor::from_data(TensorData::new(vec![state.inner_lr], [1, 1]), &self.device));
+            params.push(Tensor::from_data(
+                TensorData::new(vec![state.inner_lr], [1, 1]),
+                &self.device,
+            ));
         }
-        self.adam = Adam::from_state(self.config.adam, &state.adam, &params)
-            .ok_or_else(|| LearnerError::Config("checkpoint optimiser state does not fit the parameters".into()))?;
+        self.adam = Adam::from_state(self.config.adam, &state.adam, &params).ok_or_else(|| {
+            LearnerError::Config("checkpoint optimiser state does not fit the parameters".into())
+        })?;
         self.params = params;
         self.step = state.step;
         Ok(())
@@ -479,7 +611,11 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
 
     /// The meta-objective of a batch evaluated with given policy parameters (rows 1 or N),
     /// e.g. the unadapted theta as a baseline.
-    pub fn outer_objective(&self, phi: &ParamSet<B>, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
+    pub fn outer_objective(
+        &self,
+        phi: &ParamSet<B>,
+        batch: &MetaBatch,
+    ) -> daml_core::Result<MetaStepStats> {
         self.check_batch(batch)?;
         let (meta, bc, aux) = self.outer_loss(phi, batch);
         Ok(MetaStepStats {
@@ -539,16 +675,36 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
         }
         demo.validate()?;
         let p = &self.config.policy;
-        if demo.frames.height != p.image_height || demo.frames.width != p.image_width || demo.frames.channels != 3 {
-            return Err(CoreError::shape("human demo frames", format!("[T, 3, {}, {}]", p.image_height, p.image_width), format!("{:?}", demo.frames.frame_shape())));
+        if demo.frames.height != p.image_height
+            || demo.frames.width != p.image_width
+            || demo.frames.channels != 3
+        {
+            return Err(CoreError::shape(
+                "human demo frames",
+                format!("[T, 3, {}, {}]", p.image_height, p.image_width),
+                format!("{:?}", demo.frames.frame_shape()),
+            ));
         }
         if p.depth != demo.depth.is_some() {
-            return Err(CoreError::shape("human demo depth", if p.depth { "present" } else { "absent" }, "the opposite"));
+            return Err(CoreError::shape(
+                "human demo depth",
+                if p.depth { "present" } else { "absent" },
+                "the opposite",
+            ));
         }
         let (theta, psi, alpha) = self.split(self.params.clone());
         let t = demo.frames.t;
-        let to5 = |f: &daml_core::Frames| Tensor::<B, 5>::from_data(TensorData::new(f.data.clone(), [1, t, f.channels, f.height, f.width]), &self.device);
-        let obs = Observations { rgb: to5(&demo.frames), depth: demo.depth.as_ref().map(to5), state: Tensor::zeros([1, t, p.state_dim], &self.device) };
+        let to5 = |f: &daml_core::Frames| {
+            Tensor::<B, 5>::from_data(
+                TensorData::new(f.data.clone(), [1, t, f.channels, f.height, f.width]),
+                &self.device,
+            )
+        };
+        let obs = Observations {
+            rgb: to5(&demo.frames),
+            depth: demo.depth.as_ref().map(to5),
+            state: Tensor::zeros([1, t, p.state_dim], &self.device),
+        };
         let (phi, _) = inner_adapt::<Inner<B>, P>(
             &self.policy,
             &*self.loss,
@@ -564,7 +720,15 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
             ActionHeadConfig::Mixture { test_samples, .. } => test_samples,
             ActionHeadConfig::Regression { .. } => 1,
         };
-        Ok(AdaptedDaml { policy: self.policy.clone(), phi, config: p.clone(), samples, seed: self.config.seed, calls: 0, device: self.device.clone() })
+        Ok(AdaptedDaml {
+            policy: self.policy.clone(),
+            phi,
+            config: p.clone(),
+            samples,
+            seed: self.config.seed,
+            calls: 0,
+            device: self.device.clone(),
+        })
     }
 }
 
@@ -587,35 +751,71 @@ impl<B: Backend, P: Policy<B>> AdaptedDaml<B, P> {
 }
 
 impl<B: Backend, P: Policy<B>> AdaptedPolicy for AdaptedDaml<B, P> {
-    fn act(&mut self, rgb: &[f32], depth: Option<&[f32]>, state: &[f32]) -> daml_core::Result<Action> {
+    fn act(
+        &mut self,
+        rgb: &[f32],
+        depth: Option<&[f32]>,
+        state: &[f32],
+    ) -> daml_core::Result<Action> {
         let c = &self.config;
         let (h, w) = (c.image_height, c.image_width);
         if rgb.len() != 3 * h * w {
             return Err(CoreError::shape("observation rgb", 3 * h * w, rgb.len()));
         }
         if state.len() != c.state_dim {
-            return Err(CoreError::shape("observation state", c.state_dim, state.len()));
+            return Err(CoreError::shape(
+                "observation state",
+                c.state_dim,
+                state.len(),
+            ));
         }
         let depth = match (c.depth, depth) {
-            (true, Some(d)) if d.len() == h * w => Some(Tensor::<B, 5>::from_data(TensorData::new(d.to_vec(), [1, 1, 1, h, w]), &self.device)),
+            (true, Some(d)) if d.len() == h * w => Some(Tensor::<B, 5>::from_data(
+                TensorData::new(d.to_vec(), [1, 1, 1, h, w]),
+                &self.device,
+            )),
             (true, Some(d)) => return Err(CoreError::shape("observation depth", h * w, d.len())),
-            (true, None) => return Err(CoreError::shape("observation depth", "a depth frame", "none")),
+            (true, None) => {
+                return Err(CoreError::shape(
+                    "observation depth",
+                    "a depth frame",
+                    "none",
+                ))
+            }
             (false, _) => None,
         };
         let obs = Observations {
             rgb: Tensor::from_data(TensorData::new(rgb.to_vec(), [1, 1, 3, h, w]), &self.device),
             depth,
-            state: Tensor::from_data(TensorData::new(state.to_vec(), [1, 1, c.state_dim]), &self.device),
+            state: Tensor::from_data(
+                TensorData::new(state.to_vec(), [1, 1, c.state_dim]),
+                &self.device,
+            ),
         };
         let out = self.policy.forward(&self.phi, &obs);
         self.calls += 1;
-        let command = self.policy.select_actions(&out, self.samples, self.seed.wrapping_add(self.calls))?;
-        let gripper_close = out.gripper_logit.as_ref().map(|l| activation::sigmoid(l.clone()).into_scalar().elem::<f32>() > 0.5);
+        let command =
+            self.policy
+                .select_actions(&out, self.samples, self.seed.wrapping_add(self.calls))?;
+        let gripper_close = out
+            .gripper_logit
+            .as_ref()
+            .map(|l| activation::sigmoid(l.clone()).into_scalar().elem::<f32>() > 0.5);
         let poses = out
             .poses
             .iter()
-            .map(|p| p.clone().into_data().convert::<f32>().to_vec::<f32>().map_err(|e| CoreError::Unsupported(format!("{e:?}"))))
+            .map(|p| {
+                p.clone()
+                    .into_data()
+                    .convert::<f32>()
+                    .to_vec::<f32>()
+                    .map_err(|e| CoreError::Unsupported(format!("{e:?}")))
+            })
             .collect::<Result<_, _>>()?;
-        Ok(Action { command, gripper_close, poses })
+        Ok(Action {
+            command,
+            gripper_close,
+            poses,
+        })
     }
 }

@@ -21,9 +21,15 @@ use daml_core::Policy;
 
 /// A policy usable at every autodiff level the meta-learner needs; implemented
 /// automatically for any policy written generically over the backend.
-pub trait NestedPolicy<B: Backend>: Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone {}
+pub trait NestedPolicy<B: Backend>:
+    Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone
+{
+}
 
-impl<B: Backend, T> NestedPolicy<B> for T where T: Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone {}
+impl<B: Backend, T> NestedPolicy<B> for T where
+    T: Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone
+{
+}
 
 /// Errors of the learner crate.
 #[derive(Debug, thiserror::Error)]

@@ -14,14 +14,27 @@ type B = NdArray<f64>;
 
 fn tiny_config(loss: &str, inner_steps: usize) -> DamlConfig {
     let options = match loss {
-        "temporal" => serde_json::json!({"layers": [{"filters": 4, "kernel": 3}, {"filters": 3, "kernel": 1}], "bias": true}),
+        "temporal" => {
+            serde_json::json!({"layers": [{"filters": 4, "kernel": 3}, {"filters": 3, "kernel": 1}], "bias": true})
+        }
         _ => serde_json::json!({"outputs": 3}),
     };
     DamlConfig {
         policy: PolicyConfig {
             image_height: 6,
             image_width: 6,
-            conv: vec![ConvLayerConfig { filters: 3, kernel: 3, stride: 2 }, ConvLayerConfig { filters: 3, kernel: 3, stride: 1 }],
+            conv: vec![
+                ConvLayerConfig {
+                    filters: 3,
+                    kernel: 3,
+                    stride: 2,
+                },
+                ConvLayerConfig {
+                    filters: 3,
+                    kernel: 3,
+                    stride: 1,
+                },
+            ],
             layer_norm_affine: true,
             state_dim: 2,
             bias_transform_dim: 2,
@@ -30,7 +43,10 @@ fn tiny_config(loss: &str, inner_steps: usize) -> DamlConfig {
             aux_poses: vec![AuxPose::Final],
             ..PolicyConfig::default()
         },
-        loss: LossSelection { name: loss.into(), options },
+        loss: LossSelection {
+            name: loss.into(),
+            options,
+        },
         inner_steps,
         // A large step makes the second-order terms matter.
         inner_lr: 0.3,
@@ -54,8 +70,12 @@ fn check(loss: &str, inner_steps: usize) {
     let batch = dummy_meta_batch(2, 4, 6, 2, 2, 11);
     let mut learner = Daml::<B>::new(tiny_config(loss, inner_steps), &device).unwrap();
     let grads = learner.meta_gradients(&batch).unwrap();
-    let analytic: Vec<Vec<f64>> =
-        grads.theta.iter().chain(&grads.psi).map(|g| g.clone().into_data().to_vec::<f64>().unwrap()).collect();
+    let analytic: Vec<Vec<f64>> = grads
+        .theta
+        .iter()
+        .chain(&grads.psi)
+        .map(|g| g.clone().into_data().to_vec::<f64>().unwrap())
+        .collect();
     let theta_len = learner.theta_len();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let eps = 1e-5;

@@ -11,7 +11,10 @@ pub struct BehaviourCloningLoss;
 
 pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
     if !(spec.options.is_null() || spec.options.as_object().is_some_and(|o| o.is_empty())) {
-        return Err(LossError::Options { loss: "bc".into(), reason: "takes no options".into() });
+        return Err(LossError::Options {
+            loss: "bc".into(),
+            reason: "takes no options".into(),
+        });
     }
     Ok(Box::new(BehaviourCloningLoss))
 }
@@ -26,10 +29,11 @@ impl<B: Backend> AdaptationLoss<B> for BehaviourCloningLoss {
     }
 
     fn loss(&self, _psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
-        input
-            .behaviour_cloning
-            .clone()
-            .ok_or_else(|| CoreError::Unsupported("the 'bc' adaptation loss needs an inner demo with actions (robot demos)".into()))
+        input.behaviour_cloning.clone().ok_or_else(|| {
+            CoreError::Unsupported(
+                "the 'bc' adaptation loss needs an inner demo with actions (robot demos)".into(),
+            )
+        })
     }
 
     fn needs_actions(&self) -> bool {

@@ -44,12 +44,20 @@ pub enum LossError {
 /// exact second-order gradients). Implemented automatically for any loss written
 /// generically over the backend.
 pub trait NestedLoss<B: Backend>:
-    AdaptationLoss<B> + AdaptationLoss<Autodiff<B>> + AdaptationLoss<Autodiff<Autodiff<B>>> + Send + Sync
+    AdaptationLoss<B>
+    + AdaptationLoss<Autodiff<B>>
+    + AdaptationLoss<Autodiff<Autodiff<B>>>
+    + Send
+    + Sync
 {
 }
 
 impl<B: Backend, T> NestedLoss<B> for T where
-    T: AdaptationLoss<B> + AdaptationLoss<Autodiff<B>> + AdaptationLoss<Autodiff<Autodiff<B>>> + Send + Sync
+    T: AdaptationLoss<B>
+        + AdaptationLoss<Autodiff<B>>
+        + AdaptationLoss<Autodiff<Autodiff<B>>>
+        + Send
+        + Sync
 {
 }
 
@@ -66,11 +74,17 @@ pub struct LossSpec<'a> {
 
 impl LossSpec<'_> {
     /// Parses the options into a loss config (`null` gives the default).
-    pub fn parse<T: serde::de::DeserializeOwned + Default>(&self, loss: &str) -> Result<T, LossError> {
+    pub fn parse<T: serde::de::DeserializeOwned + Default>(
+        &self,
+        loss: &str,
+    ) -> Result<T, LossError> {
         if self.options.is_null() {
             return Ok(T::default());
         }
-        serde_json::from_value(self.options.clone()).map_err(|e| LossError::Options { loss: loss.into(), reason: e.to_string() })
+        serde_json::from_value(self.options.clone()).map_err(|e| LossError::Options {
+            loss: loss.into(),
+            reason: e.to_string(),
+        })
     }
 }
 
@@ -80,15 +94,142 @@ pub type LossConstructor<B> = fn(&LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>
 /// The built-in adaptation losses.
 pub fn builtin_losses<B: Backend>() -> Registry<LossConstructor<B>> {
     let mut r: Registry<LossConstructor<B>> = Registry::new("adaptation loss");
-    r.register("temporal", "learned temporal-convolution loss on f and h (DAML)", temporal::build::<B>)
-        .and_then(|r| r.register("linear", "learned per-timestep linear loss on [f, h]", linear::build::<B>))
-        .and_then(|r| r.register("bc", "behavioural cloning on an inner demo with actions (MIL)", bc::build::<B>))
-        .expect("built-in loss names are distinct");
+    r.register(
+        "temporal",
+        "learned temporal-convolution loss on f and h (DAML)",
+        temporal::build::<B>,
+    )
+    .and_then(|r| {
+        r.register(
+            "linear",
+            "learned per-timestep linear loss on [f, h]",
+            linear::build::<B>,
+        )
+    })
+    .and_then(|r| {
+        r.register(
+            "bc",
+            "behavioural cloning on an inner demo with actions (MIL)",
+            bc::build::<B>,
+        )
+    })
+    .expect("built-in loss names are distinct");
     r
 }
 
 /// L2 norm of each task's values: `x [N, T, D] -> [N]`, `sqrt(sum x^2 + 1e-8)`.
 pub fn l2_norm_per_task<B: Backend>(x: burn_tensor::Tensor<B, 3>) -> burn_tensor::Tensor<B, 1> {
     let [n, ..] = x.dims();
-    x.powi_scalar(2).sum_dim(2).sum_dim(1).reshape([n]).add_scalar(1e-8).sqrt()
+    x.powi_scalar(2)
+        .sum_dim(2)
+        .sum_dim(1)
+        .reshape([n])
+        .add_scalar(1e-8)
+        .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn_ndarray::NdArray;
+    use burn_tensor::Tensor;
+    use daml_core::{Init, LossInput, ParamSet, ParamSpec, ParamValues};
+
+    type B = NdArray<f32>;
+
+    /// A user-written loss: a learned weighting of the mean square of `h`.
+    struct WeightedSquare {
+        specs: Vec<ParamSpec>,
+    }
+
+    impl<BB: Backend> AdaptationLoss<BB> for WeightedSquare {
+        fn name(&self) -> &str {
+            "weighted-square"
+        }
+        fn param_specs(&self) -> &[ParamSpec] {
+            &self.specs
+        }
+        fn loss(
+            &self,
+            psi: &ParamSet<BB>,
+            input: &LossInput<BB>,
+        ) -> daml_core::Result<Tensor<BB, 1>> {
+            let [n, t, h] = input.hidden.dims();
+            let w: Tensor<BB, 3> = psi.get::<2>(0).reshape([1, 1, h]);
+            Ok((input.hidden.clone().powi_scalar(2) * w)
+                .sum_dim(2)
+                .sum_dim(1)
+                .reshape([n])
+                .div_scalar(t as f32))
+        }
+    }
+
+    fn weighted_square<BB: Backend>(
+        spec: &LossSpec<'_>,
+    ) -> Result<Box<dyn NestedLoss<BB>>, LossError> {
+        Ok(Box::new(WeightedSquare {
+            specs: vec![ParamSpec::new(
+                "weight",
+                &[spec.hidden_dim],
+                false,
+                Init::Ones,
+            )],
+        }))
+    }
+
+    #[test]
+    fn a_user_loss_registers_in_one_line() {
+        let mut registry = builtin_losses::<B>();
+        registry
+            .register("weighted-square", "a user loss", weighted_square::<B>)
+            .unwrap();
+        assert_eq!(
+            registry.names(),
+            ["temporal", "linear", "bc", "weighted-square"]
+        );
+        let loss = (registry.get("weighted-square").unwrap())(&LossSpec {
+            feature_dim: 4,
+            hidden_dim: 3,
+            options: &serde_json::Value::Null,
+        })
+        .unwrap();
+        let psi = ParamValues::init(AdaptationLoss::<B>::param_specs(&*loss), 0)
+            .to_param_set::<B>(&Default::default());
+        let input = LossInput {
+            features: Tensor::zeros([2, 5, 4], &Default::default()),
+            hidden: Tensor::ones([2, 5, 3], &Default::default()),
+            behaviour_cloning: None,
+        };
+        let l = AdaptationLoss::<B>::loss(&*loss, &psi, &input)
+            .unwrap()
+            .into_data()
+            .to_vec::<f32>()
+            .unwrap();
+        assert_eq!(l, vec![3.0, 3.0]);
+    }
+
+    #[test]
+    fn builtin_losses_return_one_value_per_task() {
+        let registry = builtin_losses::<B>();
+        let device = Default::default();
+        let input = LossInput {
+            features: Tensor::ones([3, 12, 4], &device),
+            hidden: Tensor::ones([3, 12, 5], &device).mul_scalar(0.5),
+            behaviour_cloning: Some(Tensor::ones([3], &device)),
+        };
+        for name in registry.names() {
+            let loss = (registry.get(name).unwrap())(&LossSpec {
+                feature_dim: 4,
+                hidden_dim: 5,
+                options: &serde_json::Value::Null,
+            })
+            .unwrap();
+            let psi = ParamValues::init(AdaptationLoss::<B>::param_specs(&*loss), 0)
+                .to_param_set::<B>(&device);
+            let l = AdaptationLoss::<B>::loss(&*loss, &psi, &input).unwrap();
+            assert_eq!(l.dims(), [3], "{name}");
+            let v = l.into_data().to_vec::<f32>().unwrap();
+            assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{name}: {v:?}");
+        }
+    }
 }

@@ -29,21 +29,42 @@ pub struct LinearLoss {
 
 impl LinearLoss {
     /// Builds the loss for activations of the given dimensions.
-    pub fn new(config: LinearLossConfig, feature_dim: usize, hidden_dim: usize) -> Result<Self, LossError> {
+    pub fn new(
+        config: LinearLossConfig,
+        feature_dim: usize,
+        hidden_dim: usize,
+    ) -> Result<Self, LossError> {
         if config.outputs == 0 {
-            return Err(LossError::Options { loss: "linear".into(), reason: "outputs must be positive".into() });
+            return Err(LossError::Options {
+                loss: "linear".into(),
+                reason: "outputs must be positive".into(),
+            });
         }
         let inputs = feature_dim + hidden_dim;
         let specs = vec![
-            ParamSpec::new("linear.weight", &[inputs, config.outputs], false, Init::Normal { std: (1.0 / inputs as f32).sqrt() }),
+            ParamSpec::new(
+                "linear.weight",
+                &[inputs, config.outputs],
+                false,
+                Init::Normal {
+                    std: (1.0 / inputs as f32).sqrt(),
+                },
+            ),
             ParamSpec::new("linear.bias", &[config.outputs], false, Init::Zeros),
         ];
-        Ok(LinearLoss { specs, outputs: config.outputs })
+        Ok(LinearLoss {
+            specs,
+            outputs: config.outputs,
+        })
     }
 }
 
 pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
-    Ok(Box::new(LinearLoss::new(spec.parse("linear")?, spec.feature_dim, spec.hidden_dim)?))
+    Ok(Box::new(LinearLoss::new(
+        spec.parse("linear")?,
+        spec.feature_dim,
+        spec.hidden_dim,
+    )?))
 }
 
 impl<B: Backend> AdaptationLoss<B> for LinearLoss {

@@ -37,9 +37,18 @@ impl Default for TemporalLossConfig {
     fn default() -> Self {
         TemporalLossConfig {
             layers: vec![
-                TemporalLayerConfig { filters: 32, kernel: 10 },
-                TemporalLayerConfig { filters: 32, kernel: 10 },
-                TemporalLayerConfig { filters: 16, kernel: 1 },
+                TemporalLayerConfig {
+                    filters: 32,
+                    kernel: 10,
+                },
+                TemporalLayerConfig {
+                    filters: 32,
+                    kernel: 10,
+                },
+                TemporalLayerConfig {
+                    filters: 16,
+                    kernel: 1,
+                },
             ],
             on_features: true,
             on_hidden: true,
@@ -65,12 +74,25 @@ enum Head {
 
 impl TemporalLoss {
     /// Builds the loss for activations of the given dimensions.
-    pub fn new(config: TemporalLossConfig, feature_dim: usize, hidden_dim: usize) -> Result<Self, LossError> {
-        let bad = |reason: &str| Err(LossError::Options { loss: "temporal".into(), reason: reason.into() });
+    pub fn new(
+        config: TemporalLossConfig,
+        feature_dim: usize,
+        hidden_dim: usize,
+    ) -> Result<Self, LossError> {
+        let bad = |reason: &str| {
+            Err(LossError::Options {
+                loss: "temporal".into(),
+                reason: reason.into(),
+            })
+        };
         if config.layers.is_empty() {
             return bad("layers: at least one layer is needed");
         }
-        if config.layers.iter().any(|l| l.filters == 0 || l.kernel == 0) {
+        if config
+            .layers
+            .iter()
+            .any(|l| l.filters == 0 || l.kernel == 0)
+        {
             return bad("layers: filters and kernel must be positive");
         }
         if !config.on_features && !config.on_hidden {
@@ -78,7 +100,10 @@ impl TemporalLoss {
         }
         let mut specs = Vec::new();
         let mut heads = Vec::new();
-        for (head, name, dim, on) in [(Head::Features, "features", feature_dim, config.on_features), (Head::Hidden, "hidden", hidden_dim, config.on_hidden)] {
+        for (head, name, dim, on) in [
+            (Head::Features, "features", feature_dim, config.on_features),
+            (Head::Hidden, "hidden", hidden_dim, config.on_hidden),
+        ] {
             if !on {
                 continue;
             }
@@ -86,10 +111,22 @@ impl TemporalLoss {
             let mut c_in = dim;
             for (i, l) in config.layers.iter().enumerate() {
                 let fan_in = (l.kernel * c_in) as f32;
-                specs.push(ParamSpec::new(format!("{name}.{i}.weight"), &[l.kernel, c_in, l.filters], false, Init::Normal { std: (2.0 / fan_in).sqrt() }));
+                specs.push(ParamSpec::new(
+                    format!("{name}.{i}.weight"),
+                    &[l.kernel, c_in, l.filters],
+                    false,
+                    Init::Normal {
+                        std: (2.0 / fan_in).sqrt(),
+                    },
+                ));
                 let w = specs.len() - 1;
                 let b = config.bias.then(|| {
-                    specs.push(ParamSpec::new(format!("{name}.{i}.bias"), &[l.filters], false, Init::Zeros));
+                    specs.push(ParamSpec::new(
+                        format!("{name}.{i}.bias"),
+                        &[l.filters],
+                        false,
+                        Init::Zeros,
+                    ));
                     specs.len() - 1
                 });
                 layers.push((w, b));
@@ -97,12 +134,20 @@ impl TemporalLoss {
             }
             heads.push((head, layers));
         }
-        Ok(TemporalLoss { config, specs, heads })
+        Ok(TemporalLoss {
+            config,
+            specs,
+            heads,
+        })
     }
 }
 
 pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
-    Ok(Box::new(TemporalLoss::new(spec.parse("temporal")?, spec.feature_dim, spec.hidden_dim)?))
+    Ok(Box::new(TemporalLoss::new(
+        spec.parse("temporal")?,
+        spec.feature_dim,
+        spec.hidden_dim,
+    )?))
 }
 
 impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
@@ -123,7 +168,9 @@ impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
             };
             for (i, ((w, b), cfg)) in layers.iter().zip(&self.config.layers).enumerate() {
                 let spec = &psi.specs()[*w];
-                let weight = psi.tensors()[*w].clone().reshape([spec.shape[0] * spec.shape[1], spec.shape[2]]);
+                let weight = psi.tensors()[*w]
+                    .clone()
+                    .reshape([spec.shape[0] * spec.shape[1], spec.shape[2]]);
                 let bias = b.map(|b| psi.tensors()[b].clone().reshape([cfg.filters]));
                 x = temporal_conv(x, weight, bias, cfg.kernel);
                 if i + 1 < layers.len() {

@@ -111,16 +111,30 @@ impl Default for PolicyConfig {
             depth: false,
             depth_filters: 16,
             conv: vec![
-                ConvLayerConfig { filters: 16, kernel: 3, stride: 2 },
-                ConvLayerConfig { filters: 16, kernel: 3, stride: 2 },
-                ConvLayerConfig { filters: 16, kernel: 3, stride: 1 },
+                ConvLayerConfig {
+                    filters: 16,
+                    kernel: 3,
+                    stride: 2,
+                },
+                ConvLayerConfig {
+                    filters: 16,
+                    kernel: 3,
+                    stride: 2,
+                },
+                ConvLayerConfig {
+                    filters: 16,
+                    kernel: 3,
+                    stride: 1,
+                },
             ],
             layer_norm_affine: false,
             state_dim: 9,
             bias_transform_dim: 20,
             hidden: vec![50, 50],
             action_dim: 7,
-            action_head: ActionHeadConfig::Regression { loss: RegressionLoss::Mse },
+            action_head: ActionHeadConfig::Regression {
+                loss: RegressionLoss::Mse,
+            },
             gripper: false,
             aux_poses: Vec::new(),
             pose_dim: 9,
@@ -139,10 +153,25 @@ impl PolicyConfig {
     /// `sawyer` or `sim-push` (appendix A).
     pub fn paper(experiment: &str) -> Result<Self, NnError> {
         let conv64 = |n: usize| {
-            (0..n).map(|i| ConvLayerConfig { filters: 64, kernel: 3, stride: if i < 3 { 2 } else { 1 } }).collect::<Vec<_>>()
+            (0..n)
+                .map(|i| ConvLayerConfig {
+                    filters: 64,
+                    kernel: 3,
+                    stride: if i < 3 { 2 } else { 1 },
+                })
+                .collect::<Vec<_>>()
         };
-        let mdn = ActionHeadConfig::Mixture { modes: 20, test_samples: 100 };
-        let base = PolicyConfig { conv: conv64(5), layer_norm_affine: true, action_dim: 6, gripper: true, ..Default::default() };
+        let mdn = ActionHeadConfig::Mixture {
+            modes: 20,
+            test_samples: 100,
+        };
+        let base = PolicyConfig {
+            conv: conv64(5),
+            layer_norm_affine: true,
+            action_dim: 6,
+            gripper: true,
+            ..Default::default()
+        };
         Ok(match experiment {
             "placing" => PolicyConfig {
                 image_height: 90,
@@ -203,11 +232,16 @@ impl PolicyConfig {
         }
         for (i, c) in self.conv.iter().enumerate() {
             if c.filters == 0 || c.stride == 0 || c.kernel == 0 || c.kernel % 2 == 0 {
-                return bad(format!("conv[{i}]: filters and stride must be positive and the kernel odd, got {c:?}"));
+                return bad(format!(
+                    "conv[{i}]: filters and stride must be positive and the kernel odd, got {c:?}"
+                ));
             }
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad(format!("hidden: need at least one positive layer size, got {:?}", self.hidden));
+            return bad(format!(
+                "hidden: need at least one positive layer size, got {:?}",
+                self.hidden
+            ));
         }
         if self.image_height == 0 || self.image_width == 0 {
             return bad("image_height and image_width must be positive".into());
@@ -215,7 +249,11 @@ impl PolicyConfig {
         if self.action_dim == 0 {
             return bad("action_dim must be positive".into());
         }
-        if let ActionHeadConfig::Mixture { modes, test_samples } = self.action_head {
+        if let ActionHeadConfig::Mixture {
+            modes,
+            test_samples,
+        } = self.action_head
+        {
             if modes == 0 || test_samples == 0 {
                 return bad("action_head: modes and test_samples must be positive".into());
             }
@@ -232,17 +270,23 @@ impl PolicyConfig {
         }
         let (h, w) = self.feature_map_size();
         if h == 0 || w == 0 {
-            return bad(format!("the conv stack shrinks a {}x{} image to nothing", self.image_height, self.image_width));
+            return bad(format!(
+                "the conv stack shrinks a {}x{} image to nothing",
+                self.image_height, self.image_width
+            ));
         }
         Ok(())
     }
 
     /// Spatial size `(H, W)` of the last conv layer's output.
     pub fn feature_map_size(&self) -> (usize, usize) {
-        self.conv.iter().fold((self.image_height, self.image_width), |(h, w), c| {
-            let out = |x: usize| (x + 2 * (c.kernel / 2)).saturating_sub(c.kernel) / c.stride + 1;
-            (out(h), out(w))
-        })
+        self.conv
+            .iter()
+            .fold((self.image_height, self.image_width), |(h, w), c| {
+                let out =
+                    |x: usize| (x + 2 * (c.kernel / 2)).saturating_sub(c.kernel) / c.stride + 1;
+                (out(h), out(w))
+            })
     }
 
     /// Dimension of the feature points `f` (two per channel of the last conv layer).
@@ -277,9 +321,19 @@ mod tests {
 
     #[test]
     fn bad_sizes_are_named() {
-        let c = PolicyConfig { hidden: vec![], ..Default::default() };
+        let c = PolicyConfig {
+            hidden: vec![],
+            ..Default::default()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("hidden"));
-        let c = PolicyConfig { conv: vec![ConvLayerConfig { filters: 4, kernel: 2, stride: 1 }], ..Default::default() };
+        let c = PolicyConfig {
+            conv: vec![ConvLayerConfig {
+                filters: 4,
+                kernel: 2,
+                stride: 1,
+            }],
+            ..Default::default()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("conv[0]"));
     }
 }

@@ -8,10 +8,12 @@
 
 mod config;
 pub mod ops;
+pub mod patches;
 mod policy;
 pub mod weights;
 
 pub use config::{ActionHeadConfig, AuxPose, ConvLayerConfig, PolicyConfig, RegressionLoss};
+pub use patches::{PatchBackend, PatchSpec};
 pub use policy::{most_probable_sample, ConvPolicy};
 
 /// Errors of the policy network crate.

@@ -5,7 +5,9 @@
 //! Frames are kept in the layout `[N, C, T, H, W]` (channels before time) so that a
 //! convolution over all frames of a demo is one batched matmul per task.
 
-use burn_tensor::{activation, backend::Backend, ops::PadMode, Slice, Tensor};
+use burn_tensor::{activation, backend::Backend, ops::PadMode, Tensor};
+
+use crate::patches::{im2col, PatchBackend, PatchSpec};
 
 /// 2-D convolution of every frame, by im2col from strided slices and a batched matmul.
 ///
@@ -13,27 +15,39 @@ use burn_tensor::{activation, backend::Backend, ops::PadMode, Slice, Tensor};
 /// * `weight`: `[R, O, C * k * k]` (row-major `[O, C, k, k]`), `R` is 1 or `N`
 /// * `bias`: `[R, O]`
 /// * returns `[N, O, T, Ho, Wo]` with zero padding `k / 2` and the given stride.
-pub fn conv2d_frames<B: Backend>(x: Tensor<B, 5>, weight: Tensor<B, 3>, bias: Tensor<B, 2>, kernel: usize, stride: usize) -> Tensor<B, 5> {
+pub fn conv2d_frames<B: PatchBackend>(
+    x: Tensor<B, 5>,
+    weight: Tensor<B, 3>,
+    bias: Tensor<B, 2>,
+    kernel: usize,
+    stride: usize,
+) -> Tensor<B, 5> {
     let [n, c, t, h, w] = x.dims();
     let [r, o, ckk] = weight.dims();
-    debug_assert_eq!(ckk, c * kernel * kernel, "conv weight does not fit the input channels");
+    debug_assert_eq!(
+        ckk,
+        c * kernel * kernel,
+        "conv weight does not fit the input channels"
+    );
     let p = kernel / 2;
     let ho = (h + 2 * p - kernel) / stride + 1;
     let wo = (w + 2 * p - kernel) / stride + 1;
     let cols = if kernel == 1 && stride == 1 {
         x.reshape([n, c, t * h * w])
     } else {
-        let x = if p > 0 { x.pad([(p, p), (p, p)], PadMode::Constant(0.0)) } else { x };
-        let mut taps = Vec::with_capacity(kernel * kernel);
-        for ki in 0..kernel {
-            for kj in 0..kernel {
-                let sl = |start: usize, len: usize| Slice::new(start as isize, Some((start + stride * (len - 1) + 1) as isize), stride as isize);
-                let tap = x.clone().slice([Slice::full(), Slice::full(), Slice::full(), sl(ki, ho), sl(kj, wo)]);
-                taps.push(tap);
-            }
-        }
-        // [N, C, k*k, T, Ho, Wo] -> [N, C*k*k, T*Ho*Wo]
-        Tensor::<B, 5>::stack::<6>(taps, 2).reshape([n, ckk, t * ho * wo])
+        im2col(
+            x,
+            PatchSpec {
+                n,
+                c,
+                t,
+                h,
+                w,
+                kernel,
+                stride,
+                pad: p,
+            },
+        )
     };
     let y = weight.matmul(cols) + bias.reshape([r, o, 1]);
     y.reshape([n, o, t, ho, wo])
@@ -43,7 +57,10 @@ pub fn conv2d_frames<B: Backend>(x: Tensor<B, 5>, weight: Tensor<B, 3>, bias: Te
 /// scale `gamma` and shift `beta` (`[1, C]`).
 ///
 /// * `x`: `[N, C, T, H, W]` -> same shape.
-pub fn layer_norm_frames<B: Backend>(x: Tensor<B, 5>, affine: Option<(Tensor<B, 2>, Tensor<B, 2>)>) -> Tensor<B, 5> {
+pub fn layer_norm_frames<B: Backend>(
+    x: Tensor<B, 5>,
+    affine: Option<(Tensor<B, 2>, Tensor<B, 2>)>,
+) -> Tensor<B, 5> {
     let [_, c, ..] = x.dims();
     let mean = x.clone().mean_dims(&[1, 3, 4]);
     let centred = x - mean;
@@ -71,7 +88,13 @@ pub fn spatial_soft_argmax<B: Backend>(x: Tensor<B, 5>) -> Tensor<B, 3> {
 
 /// `[H*W, 2]` pixel coordinates `(x, y)` on a `[-1, 1]` grid, row-major over pixels.
 fn pixel_grid<B: Backend>(h: usize, w: usize, device: &B::Device) -> Tensor<B, 2> {
-    let coord = |i: usize, n: usize| if n > 1 { -1.0 + 2.0 * i as f32 / (n - 1) as f32 } else { 0.0 };
+    let coord = |i: usize, n: usize| {
+        if n > 1 {
+            -1.0 + 2.0 * i as f32 / (n - 1) as f32
+        } else {
+            0.0
+        }
+    };
     let mut data = Vec::with_capacity(h * w * 2);
     for y in 0..h {
         for x in 0..w {
@@ -85,7 +108,11 @@ fn pixel_grid<B: Backend>(h: usize, w: usize, device: &B::Device) -> Tensor<B, 2
 /// A dense layer over sequences: `x @ weight + bias`.
 ///
 /// * `x`: `[N, T, I]`, `weight`: `[R, I, O]`, `bias`: `[R, O]` -> `[N, T, O]`.
-pub fn linear<B: Backend>(x: Tensor<B, 3>, weight: Tensor<B, 3>, bias: Tensor<B, 2>) -> Tensor<B, 3> {
+pub fn linear<B: Backend>(
+    x: Tensor<B, 3>,
+    weight: Tensor<B, 3>,
+    bias: Tensor<B, 2>,
+) -> Tensor<B, 3> {
     let [r, o] = bias.dims();
     x.matmul(weight) + bias.reshape([r, 1, o])
 }
@@ -96,20 +123,34 @@ pub fn linear<B: Backend>(x: Tensor<B, 3>, weight: Tensor<B, 3>, bias: Tensor<B,
 /// * `weight`: `[k * I, O]` (row-major `[k, I, O]`: tap, input, output)
 /// * `bias`: `[O]` or `None`
 /// * returns `[N, T, O]`.
-pub fn temporal_conv<B: Backend>(x: Tensor<B, 3>, weight: Tensor<B, 2>, bias: Option<Tensor<B, 1>>, kernel: usize) -> Tensor<B, 3> {
+pub fn temporal_conv<B: Backend>(
+    x: Tensor<B, 3>,
+    weight: Tensor<B, 2>,
+    bias: Option<Tensor<B, 1>>,
+    kernel: usize,
+) -> Tensor<B, 3> {
     let [n, t, i] = x.dims();
     let [ki, o] = weight.dims();
-    debug_assert_eq!(ki, kernel * i, "temporal conv weight does not fit the input");
+    debug_assert_eq!(
+        ki,
+        kernel * i,
+        "temporal conv weight does not fit the input"
+    );
     let cols = if kernel == 1 {
         x
     } else {
         let (before, after) = ((kernel - 1) / 2, kernel / 2);
         let xp = x.pad([(before, after), (0, 0)], PadMode::Constant(0.0));
-        let taps: Vec<Tensor<B, 3>> = (0..kernel).map(|k| xp.clone().slice([0..n, k..k + t, 0..i])).collect();
+        let taps: Vec<Tensor<B, 3>> = (0..kernel)
+            .map(|k| xp.clone().slice([0..n, k..k + t, 0..i]))
+            .collect();
         // [N, T, k, I] -> [N, T, k*I]
         Tensor::stack::<4>(taps, 2).reshape([n, t, kernel * i])
     };
-    let y = cols.reshape([n * t, kernel * i]).matmul(weight).reshape([n, t, o]);
+    let y = cols
+        .reshape([n * t, kernel * i])
+        .matmul(weight)
+        .reshape([n, t, o]);
     match bias {
         Some(b) => y + b.reshape([1, 1, o]),
         None => y,
@@ -126,11 +167,21 @@ mod tests {
 
     fn tensor<const D: usize>(shape: [usize; D], f: impl Fn(usize) -> f64) -> Tensor<B, D> {
         let n: usize = shape.iter().product();
-        Tensor::from_data(TensorData::new((0..n).map(f).collect::<Vec<_>>(), shape), &Default::default())
+        Tensor::from_data(
+            TensorData::new((0..n).map(f).collect::<Vec<_>>(), shape),
+            &Default::default(),
+        )
     }
 
     /// Direct convolution, for checking the im2col version.
-    fn naive_conv(x: &[f64], [n, c, t, h, w]: [usize; 5], wt: &[f64], o: usize, k: usize, s: usize) -> Vec<f64> {
+    fn naive_conv(
+        x: &[f64],
+        [n, c, t, h, w]: [usize; 5],
+        wt: &[f64],
+        o: usize,
+        k: usize,
+        s: usize,
+    ) -> Vec<f64> {
         let p = k / 2;
         let ho = (h + 2 * p - k) / s + 1;
         let wo = (w + 2 * p - k) / s + 1;
@@ -146,10 +197,12 @@ mod tests {
                                     for kx in 0..k {
                                         let iy = (y * s + ky) as isize - p as isize;
                                         let ix = (xx * s + kx) as isize - p as isize;
-                                        if iy < 0 || ix < 0 || iy >= h as isize || ix >= w as isize {
+                                        if iy < 0 || ix < 0 || iy >= h as isize || ix >= w as isize
+                                        {
                                             continue;
                                         }
-                                        let xi = (((b * c + ic) * t + f) * h + iy as usize) * w + ix as usize;
+                                        let xi = (((b * c + ic) * t + f) * h + iy as usize) * w
+                                            + ix as usize;
                                         acc += x[xi] * wt[((oc * c + ic) * k + ky) * k + kx];
                                     }
                                 }
@@ -198,7 +251,10 @@ mod tests {
         // Kernel 3 with weights (1, 0, 0) picks x[t - 1].
         let x = tensor([1, 4, 1], |i| (i + 1) as f64);
         let w = tensor([3, 1], |i| if i == 0 { 1.0 } else { 0.0 });
-        let y = temporal_conv(x, w, None, 3).into_data().to_vec::<f64>().unwrap();
+        let y = temporal_conv(x, w, None, 3)
+            .into_data()
+            .to_vec::<f64>()
+            .unwrap();
         assert_eq!(y, vec![0.0, 1.0, 2.0, 3.0]);
     }
 
@@ -206,7 +262,12 @@ mod tests {
     fn layer_norm_has_zero_mean_unit_variance() {
         let x = tensor([2, 3, 2, 4, 4], |i| ((i * 7) % 13) as f64);
         let y = layer_norm_frames(x, None);
-        let m = y.clone().mean_dims(&[1, 3, 4]).into_data().to_vec::<f64>().unwrap();
+        let m = y
+            .clone()
+            .mean_dims(&[1, 3, 4])
+            .into_data()
+            .to_vec::<f64>()
+            .unwrap();
         assert!(m.iter().all(|v| v.abs() < 1e-9));
     }
 }

@@ -13,12 +13,14 @@ use std::sync::Arc;
 
 use burn_tensor::{activation, backend::Backend, Tensor};
 use daml_core::{
-    ActionDistribution, CoreError, Init, Observations, ParamSet, ParamSpec, ParamValues, Policy, PolicyOutput, Targets,
+    ActionDistribution, CoreError, Init, Observations, ParamSet, ParamSpec, ParamValues, Policy,
+    PolicyOutput, Targets,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::ops::{conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax};
+use crate::patches::PatchBackend;
 use crate::{ActionHeadConfig, AuxPose, NnError, PolicyConfig, RegressionLoss};
 
 /// Lowest and highest log standard deviation of a mixture mode.
@@ -36,8 +38,17 @@ struct ConvIdx {
 
 #[derive(Debug, Clone)]
 enum HeadIdx {
-    Regression { weight: usize, bias: usize, loss: RegressionLoss },
-    Mixture { logits: (usize, usize), means: (usize, usize), log_stds: (usize, usize), modes: usize },
+    Regression {
+        weight: usize,
+        bias: usize,
+        loss: RegressionLoss,
+    },
+    Mixture {
+        logits: (usize, usize),
+        means: (usize, usize),
+        log_stds: (usize, usize),
+        modes: usize,
+    },
 }
 
 /// The DAML policy network, generic over any burn backend.
@@ -55,11 +66,15 @@ pub struct ConvPolicy {
 }
 
 fn he(fan_in: usize) -> Init {
-    Init::Normal { std: (2.0 / fan_in as f32).sqrt() }
+    Init::Normal {
+        std: (2.0 / fan_in as f32).sqrt(),
+    }
 }
 
 fn glorot(fan_in: usize) -> Init {
-    Init::Normal { std: (1.0 / fan_in as f32).sqrt() }
+    Init::Normal {
+        std: (1.0 / fan_in as f32).sqrt(),
+    }
 }
 
 struct SpecList(Vec<ParamSpec>);
@@ -70,9 +85,20 @@ impl SpecList {
         self.0.len() - 1
     }
 
-    fn conv(&mut self, prefix: &str, c_in: usize, c: &crate::ConvLayerConfig, affine: bool) -> ConvIdx {
+    fn conv(
+        &mut self,
+        prefix: &str,
+        c_in: usize,
+        c: &crate::ConvLayerConfig,
+        affine: bool,
+    ) -> ConvIdx {
         let fan_in = c_in * c.kernel * c.kernel;
-        let weight = self.push(format!("{prefix}.weight"), &[c.filters, c_in, c.kernel, c.kernel], true, he(fan_in));
+        let weight = self.push(
+            format!("{prefix}.weight"),
+            &[c.filters, c_in, c.kernel, c.kernel],
+            true,
+            he(fan_in),
+        );
         let bias = self.push(format!("{prefix}.bias"), &[c.filters], true, Init::Zeros);
         let norm = affine.then(|| {
             let norm = prefix.replace("conv", "norm");
@@ -81,11 +107,20 @@ impl SpecList {
                 self.push(format!("{norm}.beta"), &[c.filters], false, Init::Zeros),
             )
         });
-        ConvIdx { weight, bias, norm, kernel: c.kernel, stride: c.stride }
+        ConvIdx {
+            weight,
+            bias,
+            norm,
+            kernel: c.kernel,
+            stride: c.stride,
+        }
     }
 
     fn dense(&mut self, prefix: &str, i: usize, o: usize, init: Init) -> (usize, usize) {
-        (self.push(format!("{prefix}.weight"), &[i, o], true, init), self.push(format!("{prefix}.bias"), &[o], true, Init::Zeros))
+        (
+            self.push(format!("{prefix}.weight"), &[i, o], true, init),
+            self.push(format!("{prefix}.bias"), &[o], true, Init::Zeros),
+        )
     }
 }
 
@@ -101,14 +136,24 @@ impl ConvPolicy {
             conv.push(s.conv(&format!("conv.{i}"), c_in, layer, config.layer_norm_affine));
             c_in = layer.filters;
             if i == 0 && config.depth {
-                let d = crate::ConvLayerConfig { filters: config.depth_filters, kernel: 3, stride: layer.stride };
+                let d = crate::ConvLayerConfig {
+                    filters: config.depth_filters,
+                    kernel: 3,
+                    stride: layer.stride,
+                };
                 depth = Some(s.conv("depth_conv", 1, &d, config.layer_norm_affine));
                 c_in += config.depth_filters;
             }
         }
         let f = config.feature_dim();
-        let bias_transform =
-            (config.bias_transform_dim > 0).then(|| s.push("bias_transform".into(), &[config.bias_transform_dim], true, Init::Zeros));
+        let bias_transform = (config.bias_transform_dim > 0).then(|| {
+            s.push(
+                "bias_transform".into(),
+                &[config.bias_transform_dim],
+                true,
+                Init::Zeros,
+            )
+        });
         let poses = config
             .aux_poses
             .iter()
@@ -120,7 +165,10 @@ impl ConvPolicy {
                 s.dense(name, f, config.pose_dim, glorot(f))
             })
             .collect();
-        let mut width = f + config.state_dim + config.bias_transform_dim + config.aux_poses.len() * config.pose_dim;
+        let mut width = f
+            + config.state_dim
+            + config.bias_transform_dim
+            + config.aux_poses.len() * config.pose_dim;
         let mut fc = Vec::new();
         for (i, &h) in config.hidden.iter().enumerate() {
             fc.push(s.dense(&format!("fc.{i}"), width, h, he(width)));
@@ -139,8 +187,20 @@ impl ConvPolicy {
                 modes,
             },
         };
-        let gripper = config.gripper.then(|| s.dense("gripper", width, 1, glorot(width)));
-        Ok(ConvPolicy { config, specs: s.0.into(), conv, depth, bias_transform, poses, fc, head, gripper })
+        let gripper = config
+            .gripper
+            .then(|| s.dense("gripper", width, 1, glorot(width)));
+        Ok(ConvPolicy {
+            config,
+            specs: s.0.into(),
+            conv,
+            depth,
+            bias_transform,
+            poses,
+            fc,
+            head,
+            gripper,
+        })
     }
 
     /// The config it was built from.
@@ -163,22 +223,40 @@ impl ConvPolicy {
         Ok(values)
     }
 
-    fn conv_block<B: Backend>(params: &ParamSet<B>, x: Tensor<B, 5>, idx: &ConvIdx) -> Tensor<B, 5> {
+    fn conv_block<B: PatchBackend>(
+        params: &ParamSet<B>,
+        x: Tensor<B, 5>,
+        idx: &ConvIdx,
+    ) -> Tensor<B, 5> {
         let w = &params.tensors()[idx.weight];
         let spec = &params.specs()[idx.weight];
         let [r, _] = w.dims();
-        let weight = w.clone().reshape([r, spec.shape[0], spec.numel() / spec.shape[0]]);
-        let y = conv2d_frames(x, weight, params.tensors()[idx.bias].clone(), idx.kernel, idx.stride);
-        let affine = idx.norm.map(|(g, b)| (params.tensors()[g].clone(), params.tensors()[b].clone()));
+        let weight = w
+            .clone()
+            .reshape([r, spec.shape[0], spec.numel() / spec.shape[0]]);
+        let y = conv2d_frames(
+            x,
+            weight,
+            params.tensors()[idx.bias].clone(),
+            idx.kernel,
+            idx.stride,
+        );
+        let affine = idx
+            .norm
+            .map(|(g, b)| (params.tensors()[g].clone(), params.tensors()[b].clone()));
         activation::relu(layer_norm_frames(y, affine))
     }
 
-    fn dense<B: Backend>(params: &ParamSet<B>, x: Tensor<B, 3>, (w, b): (usize, usize)) -> Tensor<B, 3> {
+    fn dense<B: Backend>(
+        params: &ParamSet<B>,
+        x: Tensor<B, 3>,
+        (w, b): (usize, usize),
+    ) -> Tensor<B, 3> {
         linear(x, params.get::<3>(w), params.tensors()[b].clone())
     }
 }
 
-impl<B: Backend> Policy<B> for ConvPolicy {
+impl<B: PatchBackend> Policy<B> for ConvPolicy {
     fn param_specs(&self) -> &[ParamSpec] {
         &self.specs
     }
@@ -196,7 +274,11 @@ impl<B: Backend> Policy<B> for ConvPolicy {
             }
         }
         let features = spatial_soft_argmax(x);
-        let poses: Vec<Tensor<B, 3>> = self.poses.iter().map(|&p| Self::dense(params, features.clone(), p)).collect();
+        let poses: Vec<Tensor<B, 3>> = self
+            .poses
+            .iter()
+            .map(|&p| Self::dense(params, features.clone(), p))
+            .collect();
         let mut parts = vec![features.clone(), obs.state.clone()];
         if let Some(bt) = self.bias_transform {
             let b = params.tensors()[bt].clone();
@@ -211,21 +293,45 @@ impl<B: Backend> Policy<B> for ConvPolicy {
         let hidden = z;
         let a = self.config.action_dim;
         let action = match &self.head {
-            HeadIdx::Regression { weight, bias, .. } => ActionDistribution::Regression { mean: Self::dense(params, hidden.clone(), (*weight, *bias)) },
-            HeadIdx::Mixture { logits, means, log_stds, modes } => ActionDistribution::Mixture {
+            HeadIdx::Regression { weight, bias, .. } => ActionDistribution::Regression {
+                mean: Self::dense(params, hidden.clone(), (*weight, *bias)),
+            },
+            HeadIdx::Mixture {
+                logits,
+                means,
+                log_stds,
+                modes,
+            } => ActionDistribution::Mixture {
                 logits: Self::dense(params, hidden.clone(), *logits),
                 means: Self::dense(params, hidden.clone(), *means).reshape([n, t, *modes, a]),
-                log_stds: Self::dense(params, hidden.clone(), *log_stds).reshape([n, t, *modes, a]).clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1),
+                log_stds: Self::dense(params, hidden.clone(), *log_stds)
+                    .reshape([n, t, *modes, a])
+                    .clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1),
             },
         };
         let gripper_logit = self.gripper.map(|g| Self::dense(params, hidden.clone(), g));
-        PolicyOutput { features, hidden, action, gripper_logit, poses }
+        PolicyOutput {
+            features,
+            hidden,
+            action,
+            gripper_logit,
+            poses,
+        }
     }
 
-    fn behaviour_cloning_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1> {
+    fn behaviour_cloning_loss(
+        &self,
+        output: &PolicyOutput<B>,
+        targets: &Targets<B>,
+    ) -> Tensor<B, 1> {
         let [n, t, _] = output.hidden.dims();
         let a = self.config.action_dim;
-        let per_demo = |x: Tensor<B, 3>, count: usize| -> Tensor<B, 1> { x.sum_dim(2).sum_dim(1).reshape([n]).div_scalar(count as f32) };
+        let per_demo = |x: Tensor<B, 3>, count: usize| -> Tensor<B, 1> {
+            x.sum_dim(2)
+                .sum_dim(1)
+                .reshape([n])
+                .div_scalar(count as f32)
+        };
         let mut loss = match &output.action {
             ActionDistribution::Regression { mean } => {
                 let diff = mean.clone() - targets.actions.clone();
@@ -235,15 +341,25 @@ impl<B: Backend> Policy<B> for ConvPolicy {
                 };
                 match loss {
                     RegressionLoss::Mse => per_demo(diff.powi_scalar(2), t * a),
-                    RegressionLoss::L1L2 => per_demo(diff.clone().abs() + diff.powi_scalar(2).div_scalar(100.0), t * a),
+                    RegressionLoss::L1L2 => per_demo(
+                        diff.clone().abs() + diff.powi_scalar(2).div_scalar(100.0),
+                        t * a,
+                    ),
                 }
             }
-            ActionDistribution::Mixture { logits, means, log_stds } => {
+            ActionDistribution::Mixture {
+                logits,
+                means,
+                log_stds,
+            } => {
                 let [_, _, m, _] = means.dims();
                 let target: Tensor<B, 4> = targets.actions.clone().reshape([n, t, 1, a]);
                 let z = (target - means.clone()) * log_stds.clone().neg().exp();
                 let log_norm = 0.5 * (a as f32) * (2.0 * std::f32::consts::PI).ln();
-                let comp: Tensor<B, 3> = (z.powi_scalar(2).mul_scalar(-0.5) - log_stds.clone()).sum_dim(3).reshape([n, t, m]).sub_scalar(log_norm);
+                let comp: Tensor<B, 3> = (z.powi_scalar(2).mul_scalar(-0.5) - log_stds.clone())
+                    .sum_dim(3)
+                    .reshape([n, t, m])
+                    .sub_scalar(log_norm);
                 let joint = activation::log_softmax(logits.clone(), 2) + comp;
                 let shift = joint.clone().detach().max_dim(2);
                 let lse = (joint - shift.clone()).exp().sum_dim(2).log() + shift;
@@ -252,17 +368,32 @@ impl<B: Backend> Policy<B> for ConvPolicy {
         };
         if let (Some(logit), Some(y)) = (&output.gripper_logit, &targets.gripper) {
             // Numerically stable binary cross-entropy with logits.
-            let bce = activation::relu(logit.clone()) - logit.clone() * y.clone() + logit.clone().abs().neg().exp().log1p();
+            let bce = activation::relu(logit.clone()) - logit.clone() * y.clone()
+                + logit.clone().abs().neg().exp().log1p();
             loss = loss + per_demo(bce, t);
         }
         loss
     }
 
-    fn select_actions(&self, output: &PolicyOutput<B>, samples: usize, seed: u64) -> daml_core::Result<Vec<f32>> {
-        let host = |x: Tensor<B, 3>| x.into_data().convert::<f32>().to_vec::<f32>().map_err(|e| CoreError::Unsupported(format!("{e:?}")));
+    fn select_actions(
+        &self,
+        output: &PolicyOutput<B>,
+        samples: usize,
+        seed: u64,
+    ) -> daml_core::Result<Vec<f32>> {
+        let host = |x: Tensor<B, 3>| {
+            x.into_data()
+                .convert::<f32>()
+                .to_vec::<f32>()
+                .map_err(|e| CoreError::Unsupported(format!("{e:?}")))
+        };
         match &output.action {
             ActionDistribution::Regression { mean } => host(mean.clone()),
-            ActionDistribution::Mixture { logits, means, log_stds } => {
+            ActionDistribution::Mixture {
+                logits,
+                means,
+                log_stds,
+            } => {
                 let [n, t, m, a] = means.dims();
                 let logits = host(logits.clone())?;
                 let means = host(means.clone().reshape([n, t, m * a]))?;
@@ -283,7 +414,14 @@ impl<B: Backend> Policy<B> for ConvPolicy {
 
 /// Draws `samples` actions from a mixture (`logits [M]`, `means`, `log_stds [M * A]`) and
 /// returns the one with the highest mixture density (the paper's test-time rule).
-pub fn most_probable_sample(logits: &[f32], means: &[f32], log_stds: &[f32], a: usize, samples: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+pub fn most_probable_sample(
+    logits: &[f32],
+    means: &[f32],
+    log_stds: &[f32],
+    a: usize,
+    samples: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f32> {
     let m = logits.len();
     let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let weights: Vec<f64> = logits.iter().map(|l| ((l - max) as f64).exp()).collect();

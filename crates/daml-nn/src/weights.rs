@@ -14,7 +14,10 @@ use crate::NnError;
 
 /// Replaces `conv.0.weight` (and `conv.0.bias` when present) in `values` with the file's.
 pub fn load_first_conv(path: &Path, values: &mut ParamValues) -> Result<(), NnError> {
-    let err = |reason: String| NnError::Weights { path: path.to_path_buf(), reason };
+    let err = |reason: String| NnError::Weights {
+        path: path.to_path_buf(),
+        reason,
+    };
     let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| err(e.to_string()))?;
     for (name, required) in [("conv.0.weight", true), ("conv.0.bias", false)] {
@@ -23,15 +26,27 @@ pub fn load_first_conv(path: &Path, values: &mut ParamValues) -> Result<(), NnEr
             Err(_) if !required => continue,
             Err(e) => return Err(err(format!("{name}: {e}"))),
         };
-        let i = values.specs.iter().position(|s| s.name == name).ok_or_else(|| err(format!("the policy has no parameter {name}")))?;
+        let i = values
+            .specs
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| err(format!("the policy has no parameter {name}")))?;
         let spec = &values.specs[i];
         if view.shape() != spec.shape.as_slice() {
-            return Err(err(format!("{name} has shape {:?}, the policy needs {:?}", view.shape(), spec.shape)));
+            return Err(err(format!(
+                "{name} has shape {:?}, the policy needs {:?}",
+                view.shape(),
+                spec.shape
+            )));
         }
         if view.dtype() != Dtype::F32 {
             return Err(err(format!("{name} is {:?}, expected F32", view.dtype())));
         }
-        let data: Vec<f32> = view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+        let data: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
         if data.iter().any(|v| !v.is_finite()) {
             return Err(err(format!("{name} contains non-finite values")));
         }
@@ -43,16 +58,28 @@ pub fn load_first_conv(path: &Path, values: &mut ParamValues) -> Result<(), NnEr
 /// Writes parameter values as a safetensors file (f32, names = parameter names, shapes =
 /// their logical shapes), atomically.
 pub fn save_safetensors(values: &ParamValues, path: &Path) -> Result<(), NnError> {
-    let err = |reason: String| NnError::Weights { path: path.to_path_buf(), reason };
-    let bytes: Vec<Vec<u8>> = values.values.iter().map(|v| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
+    let err = |reason: String| NnError::Weights {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let bytes: Vec<Vec<u8>> = values
+        .values
+        .iter()
+        .map(|v| v.iter().flat_map(|x| x.to_le_bytes()).collect())
+        .collect();
     let views = values
         .specs
         .iter()
         .zip(&bytes)
-        .map(|(s, b)| safetensors::tensor::TensorView::new(Dtype::F32, s.shape.clone(), b).map(|v| (s.name.clone(), v)))
+        .map(|(s, b)| {
+            safetensors::tensor::TensorView::new(Dtype::F32, s.shape.clone(), b)
+                .map(|v| (s.name.clone(), v))
+        })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| err(e.to_string()))?;
     let data = safetensors::serialize(views, None).map_err(|e| err(e.to_string()))?;
     let tmp = path.with_extension("safetensors.tmp");
-    std::fs::write(&tmp, data).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| err(e.to_string()))
+    std::fs::write(&tmp, data)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| err(e.to_string()))
 }

@@ -1,0 +1,164 @@
+//! A synthetic meta-learning problem, generated here without a simulator: each task is a
+//! goal position that only the action-free "human" video shows (a dot moving to the
+//! goal); the robot demo's frames are blank and its actions point from the robot state to
+//! the goal. Only adaptation on the human video can tell the policy where to go.
+
+use burn_ndarray::NdArray;
+use daml_core::{
+    DemoMeta, Frames, HumanDemo, MetaBatch, MetaLearner, RobotDemo, Sequence, TaskDemos, TaskInfo,
+};
+use daml_learners::{AdamConfig, Daml, DamlConfig, LossSelection};
+use daml_nn::{ConvLayerConfig, PolicyConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+type B = NdArray<f32>;
+
+const SIZE: usize = 8;
+const T: usize = 10;
+
+fn pixel(v: f32) -> usize {
+    (((v + 1.0) / 2.0 * (SIZE - 1) as f32).round() as usize).min(SIZE - 1)
+}
+
+fn task(rng: &mut ChaCha8Rng, id: usize) -> TaskDemos {
+    let goal = [
+        rng.random_range(-0.8f32..0.8),
+        rng.random_range(-0.8f32..0.8),
+    ];
+    let start = [
+        rng.random_range(-1.0f32..1.0),
+        rng.random_range(-1.0f32..1.0),
+    ];
+    let mut frames = Frames::zeros(T, 3, SIZE, SIZE);
+    for t in 0..T {
+        let a = t as f32 / (T - 1) as f32;
+        let (x, y) = (
+            pixel(start[0] + a * (goal[0] - start[0])),
+            pixel(start[1] + a * (goal[1] - start[1])),
+        );
+        for c in 0..3 {
+            frames.data[((t * 3 + c) * SIZE + y) * SIZE + x] = 1.0;
+        }
+    }
+    let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
+    TaskDemos {
+        task: TaskInfo {
+            id: format!("goal-{id}"),
+            scene: "synthetic".into(),
+            objects: vec![],
+        },
+        human: HumanDemo {
+            frames,
+            depth: None,
+            meta: DemoMeta::default(),
+        },
+        robot: RobotDemo {
+            frames: Frames::zeros(T, 3, SIZE, SIZE),
+            depth: None,
+            states: Sequence {
+                t: T,
+                dim: 2,
+                data: states,
+            },
+            actions: Sequence {
+                t: T,
+                dim: 2,
+                data: actions,
+            },
+            gripper: vec![],
+            final_pose: vec![],
+            contact_pose: None,
+            meta: DemoMeta::default(),
+        },
+        inner_actions: None,
+    }
+}
+
+fn batch(rng: &mut ChaCha8Rng, n: usize) -> MetaBatch {
+    MetaBatch {
+        tasks: (0..n).map(|i| task(rng, i)).collect(),
+    }
+}
+
+fn config(freeze_loss: bool) -> DamlConfig {
+    DamlConfig {
+        policy: PolicyConfig {
+            image_height: SIZE,
+            image_width: SIZE,
+            conv: vec![ConvLayerConfig {
+                filters: 4,
+                kernel: 3,
+                stride: 1,
+            }],
+            state_dim: 2,
+            bias_transform_dim: 8,
+            hidden: vec![32, 32],
+            action_dim: 2,
+            ..PolicyConfig::default()
+        },
+        loss: LossSelection {
+            name: "temporal".into(),
+            options: serde_json::json!({"layers": [{"filters": 16, "kernel": 3}, {"filters": 8, "kernel": 1}]}),
+        },
+        inner_lr: 0.1,
+        freeze_loss,
+        adam: AdamConfig {
+            lr: 3e-3,
+            ..AdamConfig::default()
+        },
+        seed: 1,
+        ..DamlConfig::default()
+    }
+}
+
+/// Trains a learner and returns (adapted error, unadapted error, adapted error with psi
+/// reset to its initial value) on held-out tasks.
+fn train_and_measure(freeze_loss: bool) -> (f64, f64, f64) {
+    let device = Default::default();
+    let mut learner = Daml::<B>::new(config(freeze_loss), &device).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..600 {
+        learner.meta_train_step(&batch(&mut rng, 8)).unwrap();
+    }
+    let test = batch(&mut ChaCha8Rng::seed_from_u64(99), 64);
+    let adapted = learner.evaluate(&test).unwrap().bc_loss;
+    let unadapted = learner
+        .outer_objective(&learner.theta(), &test)
+        .unwrap()
+        .bc_loss;
+    // The same initialisation theta with the loss parameters at their initial values.
+    let mut fresh = Daml::<B>::new(config(freeze_loss), &device).unwrap();
+    let n_theta = learner.theta_len();
+    let psi_init: Vec<_> = fresh.params_mut()[n_theta..].to_vec();
+    for (p, init) in learner.params_mut()[n_theta..].iter_mut().zip(psi_init) {
+        *p = init;
+    }
+    let reset = learner.evaluate(&test).unwrap().bc_loss;
+    (adapted, unadapted, reset)
+}
+
+#[test]
+fn adaptation_from_the_human_video_solves_new_tasks() {
+    let (adapted, unadapted, reset) = train_and_measure(false);
+    let (frozen, ..) = train_and_measure(true);
+    eprintln!(
+        "held-out action MSE: adapted {adapted:.4}, unadapted {unadapted:.4}, psi reset to init {reset:.4}, meta-trained with psi frozen {frozen:.4}"
+    );
+    // Measured (seeded): adapted 0.011, unadapted 0.25, psi reset far worse, frozen-psi
+    // meta-training 0.020 (theta learns to decode even a random loss's gradient, so the
+    // learned loss buys a factor of about 1.8 here, not more).
+    assert!(
+        adapted < 0.1 * unadapted,
+        "adapted {adapted} vs unadapted {unadapted}"
+    );
+    assert!(
+        adapted < 0.25 * reset,
+        "adapted {adapted} vs psi reset to its initial value {reset}"
+    );
+    assert!(
+        adapted < 0.67 * frozen,
+        "adapted {adapted} vs meta-trained with frozen psi {frozen}"
+    );
+}

@@ -1,0 +1,257 @@
+//! Frame convolution's im2col as one differentiable op with an exact adjoint.
+//!
+//! burn-ndarray computes the input gradient of `conv2d` with a naive scalar loop, and
+//! building im2col from nine strided slices costs a zero-filled full-size tensor per tap
+//! in every backward pass. [`PatchBackend`] instead provides `im2col` and its adjoint
+//! `col2im` as backend ops: on `NdArray` they are direct loops over the data; on
+//! `Autodiff<B>` the backward of `im2col` is `B::col2im` and the backward of `col2im` is
+//! `B::im2col`. Both are linear, so this is exact at every order of nested autodiff.
+//!
+//! Another backend (a GPU one) joins by implementing [`PatchBackend`] for itself.
+
+use burn_autodiff::{
+    checkpoint::{base::Checkpointer, strategy::CheckpointStrategy},
+    grads::Gradients,
+    ops::{unary, Backward, Ops, OpsKind},
+    Autodiff,
+};
+use burn_ndarray::{
+    FloatNdArrayElement, IntNdArrayElement, NdArray, NdArrayTensor, QuantElement, SharedArray,
+};
+use burn_tensor::{backend::Backend, ops::FloatTensor, DType, Tensor, TensorData, TensorPrimitive};
+
+/// Geometry of an im2col over frames `[N, C, T, H, W]` with square kernel `k`, stride `s`
+/// and zero padding `p`; the columns are `[N, C*k*k, T*Ho*Wo]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PatchSpec {
+    /// Batch (tasks).
+    pub n: usize,
+    /// Channels.
+    pub c: usize,
+    /// Frames.
+    pub t: usize,
+    /// Input height.
+    pub h: usize,
+    /// Input width.
+    pub w: usize,
+    /// Kernel size.
+    pub kernel: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Zero padding on each side.
+    pub pad: usize,
+}
+
+impl PatchSpec {
+    /// Output height.
+    pub fn ho(&self) -> usize {
+        (self.h + 2 * self.pad - self.kernel) / self.stride + 1
+    }
+
+    /// Output width.
+    pub fn wo(&self) -> usize {
+        (self.w + 2 * self.pad - self.kernel) / self.stride + 1
+    }
+
+    /// Shape of the columns.
+    pub fn cols_shape(&self) -> [usize; 3] {
+        [
+            self.n,
+            self.c * self.kernel * self.kernel,
+            self.t * self.ho() * self.wo(),
+        ]
+    }
+
+    /// Shape of the frames.
+    pub fn frames_shape(&self) -> [usize; 5] {
+        [self.n, self.c, self.t, self.h, self.w]
+    }
+
+    /// Calls `f(frame_index, col_index)` for every pair of input and column positions
+    /// that the im2col copies between (padding positions are skipped).
+    fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+        let (ho, wo, k, s, p) = (
+            self.ho(),
+            self.wo(),
+            self.kernel,
+            self.stride,
+            self.pad as isize,
+        );
+        let l = self.t * ho * wo;
+        for n in 0..self.n {
+            for c in 0..self.c {
+                for ki in 0..k {
+                    for kj in 0..k {
+                        let row = (n * self.c * k * k + (c * k + ki) * k + kj) * l;
+                        for t in 0..self.t {
+                            let frame = ((n * self.c + c) * self.t + t) * self.h * self.w;
+                            for y in 0..ho {
+                                let iy = (y * s + ki) as isize - p;
+                                if iy < 0 || iy >= self.h as isize {
+                                    continue;
+                                }
+                                let col = row + (t * ho + y) * wo;
+                                let src = frame + iy as usize * self.w;
+                                for x in 0..wo {
+                                    let ix = (x * s + kj) as isize - p;
+                                    if ix >= 0 && ix < self.w as isize {
+                                        f(src + ix as usize, col + x);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A backend with the im2col op pair.
+pub trait PatchBackend: Backend {
+    /// `frames [N, C, T, H, W] -> cols [N, C*k*k, T*Ho*Wo]`.
+    fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self>;
+    /// The adjoint of [`PatchBackend::im2col`]: `cols -> frames`, summing overlapping taps.
+    fn col2im(cols: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self>;
+}
+
+/// im2col on a tensor.
+pub fn im2col<B: PatchBackend>(frames: Tensor<B, 5>, spec: PatchSpec) -> Tensor<B, 3> {
+    debug_assert_eq!(frames.dims(), spec.frames_shape());
+    Tensor::from_primitive(TensorPrimitive::Float(B::im2col(
+        frames.into_primitive().tensor(),
+        spec,
+    )))
+}
+
+/// Copies between frames and columns on the host, in the data's own precision.
+fn transfer<E: Copy + Default + std::ops::AddAssign>(
+    input: &[E],
+    spec: &PatchSpec,
+    forward: bool,
+) -> Vec<E> {
+    if forward {
+        let mut out = vec![E::default(); spec.cols_shape().iter().product()];
+        spec.for_each_pair(|i, c| out[c] = input[i]);
+        out
+    } else {
+        let mut out = vec![E::default(); spec.frames_shape().iter().product()];
+        spec.for_each_pair(|i, c| out[i] += input[c]);
+        out
+    }
+}
+
+/// im2col (`forward`) or col2im through host memory: for CPU backends a plain copy.
+fn host_patches<B: Backend>(
+    input: FloatTensor<B>,
+    spec: PatchSpec,
+    forward: bool,
+) -> FloatTensor<B> {
+    let device = B::float_device(&input);
+    let (in_len, out_shape): (usize, Vec<usize>) = if forward {
+        (
+            spec.frames_shape().iter().product(),
+            spec.cols_shape().to_vec(),
+        )
+    } else {
+        (
+            spec.cols_shape().iter().product(),
+            spec.frames_shape().to_vec(),
+        )
+    };
+    let flat = B::float_reshape(input, burn_tensor::Shape::new([in_len]));
+    let data = Tensor::<B, 1>::from_primitive(TensorPrimitive::Float(flat)).into_data();
+    let out = match data.dtype {
+        DType::F64 => TensorData::new(
+            transfer(data.as_slice::<f64>().expect("f64 data"), &spec, forward),
+            out_shape,
+        ),
+        DType::F32 => TensorData::new(
+            transfer(data.as_slice::<f32>().expect("f32 data"), &spec, forward),
+            out_shape,
+        ),
+        _ => {
+            let values = data.convert::<f32>();
+            TensorData::new(
+                transfer(values.as_slice::<f32>().expect("f32 data"), &spec, forward),
+                out_shape,
+            )
+        }
+    };
+    B::float_from_data(out, &device)
+}
+
+impl<E: FloatNdArrayElement, I: IntNdArrayElement, Q: QuantElement> PatchBackend
+    for NdArray<E, I, Q>
+where
+    NdArrayTensor: From<SharedArray<E>>,
+    NdArrayTensor: From<SharedArray<I>>,
+{
+    fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        host_patches::<Self>(frames, spec, true)
+    }
+
+    fn col2im(cols: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        host_patches::<Self>(cols, spec, false)
+    }
+}
+
+#[derive(Debug)]
+struct Im2ColBackward;
+
+impl<B: PatchBackend> Backward<B, 1> for Im2ColBackward {
+    type State = PatchSpec;
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 1>,
+        grads: &mut Gradients,
+        _checkpointer: &mut Checkpointer,
+    ) {
+        let spec = ops.state;
+        unary::<B, _>(ops.parents, ops.node, grads, |grad| B::col2im(grad, spec));
+    }
+}
+
+#[derive(Debug)]
+struct Col2ImBackward;
+
+impl<B: PatchBackend> Backward<B, 1> for Col2ImBackward {
+    type State = PatchSpec;
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 1>,
+        grads: &mut Gradients,
+        _checkpointer: &mut Checkpointer,
+    ) {
+        let spec = ops.state;
+        unary::<B, _>(ops.parents, ops.node, grads, |grad| B::im2col(grad, spec));
+    }
+}
+
+impl<B: PatchBackend, C: CheckpointStrategy> PatchBackend for Autodiff<B, C> {
+    fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        let out = B::im2col(frames.primitive.clone(), spec);
+        match Im2ColBackward
+            .prepare::<C>([frames.node.clone()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish(spec, out),
+            OpsKind::UnTracked(prep) => prep.finish(out),
+        }
+    }
+
+    fn col2im(cols: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        let out = B::col2im(cols.primitive.clone(), spec);
+        match Col2ImBackward
+            .prepare::<C>([cols.node.clone()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish(spec, out),
+            OpsKind::UnTracked(prep) => prep.finish(out),
+        }
+    }
+}
