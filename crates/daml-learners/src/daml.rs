@@ -593,19 +593,8 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
 
     /// The policy parameters adapted to a batch of inner demos (one row per task), on `B`.
     pub fn adapt_batch(&self, batch: &MetaBatch) -> daml_core::Result<ParamSet<B>> {
-        let (theta, psi, alpha) = self.split(self.params.clone());
         let (obs, targets) = self.inner_data::<B>(batch)?;
-        let (phi, _) = inner_adapt::<Inner<B>, P>(
-            &self.policy,
-            &*self.loss,
-            &theta,
-            &psi,
-            &self.step_size(alpha),
-            &obs,
-            targets.as_ref(),
-            self.config.inner_steps,
-            self.config.inner_grad_clip,
-        )?;
+        let (phi, _) = self.adapt_untracked(&obs, targets.as_ref())?;
         Ok(phi)
     }
 
@@ -630,6 +619,27 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     pub fn theta(&self) -> ParamSet<B> {
         self.split(self.params.clone()).0
     }
+
+    /// The inner loop on `Autodiff<B>` from the current parameters, untracked beyond it
+    /// (adaptation at test time, validation).
+    fn adapt_untracked(
+        &self,
+        obs: &Observations<B>,
+        targets: Option<&Targets<B>>,
+    ) -> daml_core::Result<(ParamSet<B>, f64)> {
+        let (theta, psi, alpha) = self.split(self.params.clone());
+        inner_adapt::<Inner<B>, P>(
+            &self.policy,
+            &*self.loss,
+            &theta,
+            &psi,
+            &self.step_size(alpha),
+            obs,
+            targets,
+            self.config.inner_steps,
+            self.config.inner_grad_clip,
+        )
+    }
 }
 
 impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
@@ -648,19 +658,8 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
 
     fn evaluate(&self, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
         self.check_batch(batch)?;
-        let (theta, psi, alpha) = self.split(self.params.clone());
         let (obs, targets) = self.inner_data::<B>(batch)?;
-        let (phi, inner_loss) = inner_adapt::<Inner<B>, P>(
-            &self.policy,
-            &*self.loss,
-            &theta,
-            &psi,
-            &self.step_size(alpha),
-            &obs,
-            targets.as_ref(),
-            self.config.inner_steps,
-            self.config.inner_grad_clip,
-        )?;
+        let (phi, inner_loss) = self.adapt_untracked(&obs, targets.as_ref())?;
         let mut stats = self.outer_objective(&phi, batch)?;
         stats.inner_loss = inner_loss;
         Ok(stats)
@@ -692,7 +691,6 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
                 "the opposite",
             ));
         }
-        let (theta, psi, alpha) = self.split(self.params.clone());
         let t = demo.frames.t;
         let to5 = |f: &daml_core::Frames| {
             Tensor::<B, 5>::from_data(
@@ -705,17 +703,7 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
             depth: demo.depth.as_ref().map(to5),
             state: Tensor::zeros([1, t, p.state_dim], &self.device),
         };
-        let (phi, _) = inner_adapt::<Inner<B>, P>(
-            &self.policy,
-            &*self.loss,
-            &theta,
-            &psi,
-            &self.step_size(alpha),
-            &obs,
-            None,
-            self.config.inner_steps,
-            self.config.inner_grad_clip,
-        )?;
+        let (phi, _) = self.adapt_untracked(&obs, None)?;
         let samples = match p.action_head {
             ActionHeadConfig::Mixture { test_samples, .. } => test_samples,
             ActionHeadConfig::Regression { .. } => 1,
