@@ -5,6 +5,7 @@
 //! datasets). Table subcommands arrive with their experiment crates.
 
 mod bench_cmd;
+mod data_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -23,12 +24,15 @@ struct Cli {
 enum Command {
     /// Benchmarks.
     Bench(bench_cmd::BenchArgs),
+    /// Demonstration datasets: generate, inspect, view.
+    Data(data_cmd::DataArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Data(args) => data_cmd::run(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

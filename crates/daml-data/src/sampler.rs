@@ -1,0 +1,686 @@
+//! Loading a dataset and sampling meta-batches.
+//!
+//! # Caching
+//!
+//! [`Dataset::open`] decodes the demo files in parallel (rayon) and keeps them in memory as
+//! [`StoredDemo`]s — RGB as bytes, a quarter of the `f32` size — when the estimated size fits
+//! [`CacheMode::Auto`]'s budget (default 8 GiB) or when [`CacheMode::Memory`] is asked for.
+//! Otherwise ([`CacheMode::Stream`]) each batch decodes the demos it needs, in parallel.
+//! Only the sampled frames are converted to `f32`.
+//!
+//! # Sampling
+//!
+//! [`MetaBatchSampler::sample`] draws `tasks_per_batch` distinct tasks of a split, then per
+//! task one inner demo (a human demo, or for MIL-style learners a second robot demo) and one
+//! robot demo, and `frames` time steps of each (in time order, see [`sample_frame_indices`]).
+//! Training batches get colour augmentation; robot states are normalised with statistics of
+//! the training split ([`StateNormalization`], serialisable so a model can save it). A batch
+//! is a deterministic function of the sampler seed, the split and the batch index.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use daml_core::{HumanDemo, MetaBatch, RobotDemo, Sequence, TaskDemos, TaskInfo};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::augment::ColourAugmentation;
+use crate::file::{decode_demo, StoredDemo};
+use crate::hash::sha256_hex;
+use crate::manifest::{Manifest, ManifestDemo};
+use crate::{DataError, Demo, Domain, Result, Split};
+
+/// Whether decoded demos stay in memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CacheMode {
+    /// Decode everything at open time and keep it.
+    Memory,
+    /// Decode the demos of each batch when it is sampled.
+    Stream,
+    /// Memory when the estimate is at most `max_bytes`, else stream.
+    Auto {
+        /// The memory budget in bytes.
+        max_bytes: u64,
+    },
+}
+
+impl Default for CacheMode {
+    fn default() -> Self {
+        CacheMode::Auto { max_bytes: 8 << 30 }
+    }
+}
+
+/// Options of [`Dataset::open`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DatasetOptions {
+    /// Cache policy (default: in memory up to 8 GiB).
+    pub cache: CacheMode,
+    /// Check every file's size and SHA-256 against the manifest when it is read (default true).
+    pub verify_hashes: bool,
+}
+
+impl Default for DatasetOptions {
+    fn default() -> Self {
+        DatasetOptions {
+            cache: CacheMode::default(),
+            verify_hashes: true,
+        }
+    }
+}
+
+/// The demos of one task, as indices into [`Manifest::demos`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskIndex {
+    /// The task.
+    pub task: TaskInfo,
+    /// Its split.
+    pub split: Split,
+    /// Robot demos.
+    pub robot: Vec<usize>,
+    /// Human demos with their domain.
+    pub human: Vec<(Domain, usize)>,
+}
+
+/// A dataset directory opened for sampling.
+#[derive(Debug)]
+pub struct Dataset {
+    root: PathBuf,
+    manifest: Manifest,
+    verify: bool,
+    cache: Option<Vec<Arc<StoredDemo>>>,
+    tasks: Vec<TaskIndex>,
+}
+
+fn estimated_bytes(d: &ManifestDemo) -> u64 {
+    let pixels = (d.frames * d.height * d.width) as u64;
+    3 * pixels + if d.depth { 4 * pixels } else { 0 } + 64 * d.frames as u64
+}
+
+impl Dataset {
+    /// Opens `dir`: reads the manifest and, in memory mode, decodes (and verifies) every demo
+    /// in parallel. The first bad file aborts with its error.
+    pub fn open(dir: &Path, options: &DatasetOptions) -> Result<Self> {
+        let manifest = Manifest::read(dir)?;
+        let mut tasks: Vec<TaskIndex> = manifest
+            .tasks
+            .iter()
+            .map(|t| TaskIndex {
+                task: t.task.clone(),
+                split: t.split,
+                robot: Vec::new(),
+                human: Vec::new(),
+            })
+            .collect();
+        let by_id: BTreeMap<&str, usize> = manifest
+            .tasks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.task.id.as_str(), i))
+            .collect();
+        for (i, d) in manifest.demos.iter().enumerate() {
+            let t = &mut tasks[by_id[d.task_id.as_str()]];
+            match d.domain {
+                Domain::Robot => t.robot.push(i),
+                other => t.human.push((other, i)),
+            }
+        }
+        let total: u64 = manifest.demos.iter().map(estimated_bytes).sum();
+        let in_memory = match options.cache {
+            CacheMode::Memory => true,
+            CacheMode::Stream => false,
+            CacheMode::Auto { max_bytes } => total <= max_bytes,
+        };
+        let mut ds = Dataset {
+            root: dir.to_path_buf(),
+            manifest,
+            verify: options.verify_hashes,
+            cache: None,
+            tasks,
+        };
+        if in_memory {
+            let demos: Result<Vec<Arc<StoredDemo>>> = (0..ds.manifest.demos.len())
+                .into_par_iter()
+                .map(|i| ds.load(i).map(Arc::new))
+                .collect();
+            ds.cache = Some(demos?);
+        }
+        Ok(ds)
+    }
+
+    /// Reads, verifies and decodes demo `i` of the manifest, checking it is the demo the
+    /// manifest describes.
+    fn load(&self, i: usize) -> Result<StoredDemo> {
+        let entry = &self.manifest.demos[i];
+        let path = self.root.join(&entry.file);
+        let bytes = std::fs::read(&path).map_err(|e| DataError::io(&path, e))?;
+        if self.verify {
+            if bytes.len() as u64 != entry.bytes {
+                return Err(DataError::SizeMismatch {
+                    path,
+                    expected: entry.bytes,
+                    found: bytes.len() as u64,
+                });
+            }
+            let sha = sha256_hex(&bytes);
+            if sha != entry.sha256 {
+                return Err(DataError::HashMismatch {
+                    path,
+                    expected: entry.sha256.clone(),
+                    found: sha,
+                });
+            }
+        }
+        let demo = decode_demo(&bytes, &path)?;
+        let h = &demo.header;
+        let agrees = h.meta.task_id == entry.task_id
+            && h.meta.domain == entry.domain.as_str()
+            && h.demo_index == entry.index
+            && h.frames == entry.frames
+            && (h.height, h.width, h.depth) == (entry.height, entry.width, entry.depth)
+            && h.robot_demo == (entry.domain == Domain::Robot);
+        if !agrees {
+            return Err(DataError::corrupt(&path, "file metadata disagrees with its manifest entry (task, domain, index, frames or image size)"));
+        }
+        Ok(demo)
+    }
+
+    /// Demo `i` of the manifest: from the cache, or decoded now.
+    pub fn demo(&self, i: usize) -> Result<Arc<StoredDemo>> {
+        match &self.cache {
+            Some(c) => c.get(i).cloned().ok_or_else(|| DataError::Dataset {
+                path: self.root.clone(),
+                reason: format!("no demo {i}"),
+            }),
+            None => {
+                if i >= self.manifest.demos.len() {
+                    return Err(DataError::Dataset {
+                        path: self.root.clone(),
+                        reason: format!("no demo {i}"),
+                    });
+                }
+                self.load(i).map(Arc::new)
+            }
+        }
+    }
+
+    /// The manifest.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The dataset directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Whether demos are cached in memory.
+    pub fn is_cached(&self) -> bool {
+        self.cache.is_some()
+    }
+
+    /// Bytes held by the cache (0 when streaming).
+    pub fn cached_bytes(&self) -> usize {
+        self.cache
+            .as_ref()
+            .map_or(0, |c| c.iter().map(|d| d.memory_bytes()).sum())
+    }
+
+    /// All tasks with their demo indices.
+    pub fn tasks(&self) -> &[TaskIndex] {
+        &self.tasks
+    }
+
+    /// The tasks of one split.
+    pub fn tasks_in(&self, split: Split) -> impl Iterator<Item = &TaskIndex> {
+        self.tasks.iter().filter(move |t| t.split == split)
+    }
+}
+
+/// Per-dimension mean and standard deviation of robot states, for `(s - mean) / std`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateNormalization {
+    /// Mean per state dimension.
+    pub mean: Vec<f32>,
+    /// Standard deviation per dimension (dimensions with std below `1e-6` get 1, so they are
+    /// only centred).
+    pub std: Vec<f32>,
+    /// Number of state vectors the statistics were computed from.
+    pub samples: u64,
+}
+
+impl StateNormalization {
+    /// Mean 0, std 1.
+    pub fn identity(dim: usize) -> Self {
+        StateNormalization {
+            mean: vec![0.0; dim],
+            std: vec![1.0; dim],
+            samples: 0,
+        }
+    }
+
+    /// Statistics over every time step of every robot demo of `split`.
+    pub fn compute(dataset: &Dataset, split: Split) -> Result<Self> {
+        let indices: Vec<usize> = dataset
+            .tasks_in(split)
+            .flat_map(|t| t.robot.iter().copied())
+            .collect();
+        let partial: Vec<(usize, u64, Vec<f64>, Vec<f64>)> = indices
+            .par_iter()
+            .map(|&i| {
+                let d = dataset.demo(i)?;
+                let dim = d.header.state_dim;
+                let (mut s, mut s2) = (vec![0.0f64; dim], vec![0.0f64; dim]);
+                for row in d.states.chunks_exact(dim.max(1)) {
+                    for (k, &v) in row.iter().enumerate() {
+                        s[k] += v as f64;
+                        s2[k] += (v as f64) * (v as f64);
+                    }
+                }
+                Ok((dim, d.header.frames as u64, s, s2))
+            })
+            .collect::<Result<_>>()?;
+        let Some(dim) = partial.first().map(|p| p.0) else {
+            return Err(DataError::Dataset {
+                path: dataset.root.clone(),
+                reason: format!("no robot demo in split {split} to compute state statistics from"),
+            });
+        };
+        if let Some(p) = partial.iter().find(|p| p.0 != dim) {
+            return Err(DataError::Dataset {
+                path: dataset.root.clone(),
+                reason: format!("robot demos have state dimensions {dim} and {}", p.0),
+            });
+        }
+        let n: u64 = partial.iter().map(|p| p.1).sum();
+        let (mut s, mut s2) = (vec![0.0f64; dim], vec![0.0f64; dim]);
+        for p in &partial {
+            for k in 0..dim {
+                s[k] += p.2[k];
+                s2[k] += p.3[k];
+            }
+        }
+        let nf = n as f64;
+        let mean: Vec<f64> = s.iter().map(|v| v / nf).collect();
+        let std = (0..dim)
+            .map(|k| {
+                let var = (s2[k] / nf - mean[k] * mean[k]).max(0.0);
+                let sd = var.sqrt() as f32;
+                if sd < 1e-6 {
+                    1.0
+                } else {
+                    sd
+                }
+            })
+            .collect();
+        Ok(StateNormalization {
+            mean: mean.into_iter().map(|v| v as f32).collect(),
+            std,
+            samples: n,
+        })
+    }
+
+    /// Normalises a state sequence in place.
+    pub fn apply(&self, states: &mut Sequence) -> Result<()> {
+        if states.dim != self.mean.len() {
+            return Err(DataError::Config(format!(
+                "state normalisation has {} dims, states have {}",
+                self.mean.len(),
+                states.dim
+            )));
+        }
+        for row in states.data.chunks_exact_mut(states.dim.max(1)) {
+            for (k, v) in row.iter_mut().enumerate() {
+                *v = (*v - self.mean[k]) / self.std[k];
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which demo feeds the inner (adaptation) step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InnerDemo {
+    /// A human video (DAML); [`TaskDemos::inner_actions`] is `None`.
+    Human,
+    /// A second robot demo of the task (MIL-style learners, sim-push); its frames are the
+    /// inner video and [`TaskDemos::inner_actions`] holds it with actions.
+    Robot,
+}
+
+/// Settings of the meta-batch sampler.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplerConfig {
+    /// Tasks per meta-batch (default 10, the paper's pushing; 12 placing, 4 pick-and-place).
+    pub tasks_per_batch: usize,
+    /// Time steps sampled from each demo (default 40, the paper's).
+    pub frames: usize,
+    /// Inner demo kind (default human).
+    pub inner: InnerDemo,
+    /// Human domains the inner demo may come from (default empty: any in the dataset).
+    pub human_domains: Vec<Domain>,
+    /// Colour augmentation of training batches (default ±0.3 on H, S and V; `null`: none).
+    pub augmentation: Option<ColourAugmentation>,
+    /// Normalise robot states with training-split statistics (default true).
+    pub normalize_states: bool,
+    /// Seed of the sampler (default 0).
+    pub seed: u64,
+}
+
+impl Default for SamplerConfig {
+    fn default() -> Self {
+        SamplerConfig {
+            tasks_per_batch: 10,
+            frames: 40,
+            inner: InnerDemo::Human,
+            human_domains: Vec::new(),
+            augmentation: Some(ColourAugmentation::default()),
+            normalize_states: true,
+            seed: 0,
+        }
+    }
+}
+
+/// `t` time indices of a demo of `len` steps, in time order: `t` distinct steps drawn
+/// uniformly when `len >= t`; otherwise every step once plus `t - len` steps drawn with
+/// replacement (demos of 3 s at 10 Hz have 30 steps, fewer than the paper's 40).
+pub fn sample_frame_indices(len: usize, t: usize, rng: &mut impl Rng) -> Vec<usize> {
+    let mut idx: Vec<usize> = if len >= t {
+        rand::seq::index::sample(rng, len, t).into_vec()
+    } else {
+        let mut v: Vec<usize> = (0..len).collect();
+        v.extend((0..t - len).map(|_| rng.random_range(0..len)));
+        v
+    };
+    idx.sort_unstable();
+    idx
+}
+
+/// Samples [`MetaBatch`]es from a [`Dataset`].
+#[derive(Debug, Clone)]
+pub struct MetaBatchSampler {
+    dataset: Arc<Dataset>,
+    config: SamplerConfig,
+    normalization: Option<StateNormalization>,
+}
+
+fn split_code(split: Split) -> u64 {
+    match split {
+        Split::Train => 1,
+        Split::Validation => 2,
+        Split::HeldOut => 3,
+    }
+}
+
+impl MetaBatchSampler {
+    /// A sampler whose state normalisation (when enabled) is computed on the training split.
+    pub fn new(dataset: Arc<Dataset>, config: SamplerConfig) -> Result<Self> {
+        let normalization = if config.normalize_states {
+            Some(StateNormalization::compute(&dataset, Split::Train)?)
+        } else {
+            None
+        };
+        Self::with_normalization(dataset, config, normalization)
+    }
+
+    /// A sampler with given statistics (for example the ones saved with a model); `None`
+    /// leaves states as they are.
+    pub fn with_normalization(
+        dataset: Arc<Dataset>,
+        config: SamplerConfig,
+        normalization: Option<StateNormalization>,
+    ) -> Result<Self> {
+        if config.tasks_per_batch == 0 || config.frames == 0 {
+            return Err(DataError::Config(
+                "tasks_per_batch and frames must be at least 1".into(),
+            ));
+        }
+        if config.human_domains.iter().any(|d| !d.is_human()) {
+            return Err(DataError::Config(
+                "sampler human_domains may only list human domains".into(),
+            ));
+        }
+        if let Some(a) = &config.augmentation {
+            if [a.hue, a.saturation, a.value]
+                .iter()
+                .any(|v| !v.is_finite() || *v < 0.0)
+            {
+                return Err(DataError::Config(format!(
+                    "colour augmentation half-widths must be finite and >= 0: {a:?}"
+                )));
+            }
+        }
+        Ok(MetaBatchSampler {
+            dataset,
+            config,
+            normalization,
+        })
+    }
+
+    /// The state statistics in use (save them with the model).
+    pub fn normalization(&self) -> Option<&StateNormalization> {
+        self.normalization.as_ref()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SamplerConfig {
+        &self.config
+    }
+
+    /// The dataset.
+    pub fn dataset(&self) -> &Arc<Dataset> {
+        &self.dataset
+    }
+
+    fn human_choices(&self, t: &TaskIndex) -> Vec<usize> {
+        t.human
+            .iter()
+            .filter(|(d, _)| {
+                self.config.human_domains.is_empty() || self.config.human_domains.contains(d)
+            })
+            .map(|(_, i)| *i)
+            .collect()
+    }
+
+    /// Tasks of `split` that have the demos a batch needs.
+    pub fn usable_tasks(&self, split: Split) -> Vec<&TaskIndex> {
+        self.dataset
+            .tasks_in(split)
+            .filter(|t| match self.config.inner {
+                InnerDemo::Human => !t.robot.is_empty() && !self.human_choices(t).is_empty(),
+                InnerDemo::Robot => t.robot.len() >= 2,
+            })
+            .collect()
+    }
+
+    /// Meta-batch number `batch_index` of `split`: a deterministic function of the sampler
+    /// seed, the split and the index. Augmentation is applied to training batches only.
+    pub fn sample(&self, split: Split, batch_index: u64) -> Result<MetaBatch> {
+        let usable = self.usable_tasks(split);
+        let n = self.config.tasks_per_batch;
+        if usable.len() < n {
+            return Err(DataError::Dataset {
+                path: self.dataset.root.clone(),
+                reason: format!(
+                    "split {split} has {} tasks with {} demos, a meta-batch needs {n}",
+                    usable.len(),
+                    match self.config.inner {
+                        InnerDemo::Human => "a robot and a human",
+                        InnerDemo::Robot => "two robot",
+                    }
+                ),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        rng.set_stream(split_code(split).wrapping_mul(1 << 40) ^ batch_index);
+        let chosen = rand::seq::index::sample(&mut rng, usable.len(), n).into_vec();
+        let seeds: Vec<u64> = (0..n).map(|_| rng.random()).collect();
+        let augment = if split == Split::Train {
+            self.config.augmentation
+        } else {
+            None
+        };
+        let tasks: Vec<TaskDemos> = chosen
+            .par_iter()
+            .zip(seeds.par_iter())
+            .map(|(&ti, &seed)| self.task_demos(usable[ti], seed, augment))
+            .collect::<Result<_>>()?;
+        let batch = MetaBatch { tasks };
+        batch.validate().map_err(|source| DataError::InvalidDemo {
+            what: format!("meta-batch {batch_index} of split {split}"),
+            cause: source,
+        })?;
+        Ok(batch)
+    }
+
+    fn robot_steps(
+        &self,
+        demo: &StoredDemo,
+        rng: &mut ChaCha8Rng,
+        aug_rng: &mut ChaCha8Rng,
+        augment: Option<ColourAugmentation>,
+    ) -> Result<RobotDemo> {
+        let idx = sample_frame_indices(demo.len(), self.config.frames, rng);
+        let Demo::Robot(mut r) = demo.select(&idx) else {
+            return Err(DataError::Dataset {
+                path: self.dataset.root.clone(),
+                reason: "a robot-domain file holds a human demo".into(),
+            });
+        };
+        if let Some(a) = augment {
+            a.apply(&mut r.frames, aug_rng);
+        }
+        if let Some(norm) = &self.normalization {
+            norm.apply(&mut r.states)?;
+        }
+        Ok(r)
+    }
+
+    fn task_demos(
+        &self,
+        task: &TaskIndex,
+        seed: u64,
+        augment: Option<ColourAugmentation>,
+    ) -> Result<TaskDemos> {
+        // Demo and step choices use one stream, colour noise another: switching augmentation
+        // on or off does not change which demos and steps are picked.
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut aug_rng = ChaCha8Rng::seed_from_u64(seed);
+        aug_rng.set_stream(1);
+        match self.config.inner {
+            InnerDemo::Human => {
+                let humans = self.human_choices(task);
+                let h = humans[rng.random_range(0..humans.len())];
+                let r = task.robot[rng.random_range(0..task.robot.len())];
+                let human_stored = self.dataset.demo(h)?;
+                let idx = sample_frame_indices(human_stored.len(), self.config.frames, &mut rng);
+                let mut human = match human_stored.select(&idx) {
+                    Demo::Human(d) => d,
+                    Demo::Robot(d) => HumanDemo {
+                        frames: d.frames,
+                        depth: d.depth,
+                        meta: d.meta,
+                    },
+                };
+                if let Some(a) = augment {
+                    a.apply(&mut human.frames, &mut aug_rng);
+                }
+                let robot =
+                    self.robot_steps(&*self.dataset.demo(r)?, &mut rng, &mut aug_rng, augment)?;
+                Ok(TaskDemos {
+                    task: task.task.clone(),
+                    human,
+                    robot,
+                    inner_actions: None,
+                })
+            }
+            InnerDemo::Robot => {
+                let pair = rand::seq::index::sample(&mut rng, task.robot.len(), 2).into_vec();
+                let inner = self.robot_steps(
+                    &*self.dataset.demo(task.robot[pair[0]])?,
+                    &mut rng,
+                    &mut aug_rng,
+                    augment,
+                )?;
+                let robot = self.robot_steps(
+                    &*self.dataset.demo(task.robot[pair[1]])?,
+                    &mut rng,
+                    &mut aug_rng,
+                    augment,
+                )?;
+                let human = HumanDemo {
+                    frames: inner.frames.clone(),
+                    depth: inner.depth.clone(),
+                    meta: inner.meta.clone(),
+                };
+                Ok(TaskDemos {
+                    task: task.task.clone(),
+                    human,
+                    robot,
+                    inner_actions: Some(inner),
+                })
+            }
+        }
+    }
+}
+
+/// Batches sampled ahead on a background thread, so decoding and augmentation overlap with
+/// the training step. Yields `sample(split, start)`, `sample(split, start + 1)`, ... —
+/// exactly the batches [`MetaBatchSampler::sample`] gives for those indices.
+pub struct Prefetcher {
+    rx: Option<std::sync::mpsc::Receiver<Result<MetaBatch>>>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl MetaBatchSampler {
+    /// Starts sampling `split` from batch index `start` on a background thread, keeping up
+    /// to `depth` (at least 1) batches ready.
+    pub fn prefetch(&self, split: Split, start: u64, depth: usize) -> Prefetcher {
+        let (tx, rx) = std::sync::mpsc::sync_channel(depth.max(1));
+        let sampler = self.clone();
+        let handle = std::thread::spawn(move || {
+            for index in start.. {
+                let batch = sampler.sample(split, index);
+                let failed = batch.is_err();
+                if tx.send(batch).is_err() || failed {
+                    break;
+                }
+            }
+        });
+        Prefetcher {
+            rx: Some(rx),
+            handle: Some(handle),
+        }
+    }
+}
+
+impl Iterator for Prefetcher {
+    type Item = Result<MetaBatch>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.rx.as_ref()?.recv().ok()
+    }
+}
+
+impl Drop for Prefetcher {
+    fn drop(&mut self) {
+        // Closing the channel makes the worker's next send fail, which ends it.
+        self.rx.take();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl std::fmt::Debug for Prefetcher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Prefetcher").finish_non_exhaustive()
+    }
+}

@@ -1,0 +1,392 @@
+//! The dataset loader and the meta-batch sampler.
+
+mod common;
+
+use std::sync::Arc;
+
+use daml_data::file::dequantise;
+use daml_data::{
+    generate, sample_frame_indices, CacheMode, DataError, Dataset, DatasetOptions, Domain,
+    InnerDemo, Manifest, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
+};
+use rand::SeedableRng;
+
+fn dataset(depth: bool, demos_per_task: u32) -> (tempfile::TempDir, Arc<Dataset>) {
+    let dir = tempfile::tempdir().unwrap();
+    generate(
+        &common::small_source(depth),
+        &common::quiet(demos_per_task),
+        dir.path(),
+    )
+    .unwrap();
+    let ds = Dataset::open(dir.path(), &DatasetOptions::default()).unwrap();
+    (dir, Arc::new(ds))
+}
+
+fn config(tasks: usize) -> SamplerConfig {
+    SamplerConfig {
+        tasks_per_batch: tasks,
+        frames: 40,
+        seed: 9,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn frame_indices_are_sorted_distinct_when_possible_and_cover_short_demos() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    for _ in 0..50 {
+        let idx = sample_frame_indices(60, 40, &mut rng);
+        assert_eq!(idx.len(), 40);
+        assert!(idx.windows(2).all(|w| w[0] < w[1]) && idx[39] < 60);
+        let short = sample_frame_indices(30, 40, &mut rng);
+        assert_eq!(short.len(), 40);
+        assert!(short.windows(2).all(|w| w[0] <= w[1]));
+        assert!(
+            (0..30).all(|i| short.contains(&i)),
+            "every step of a short demo is used"
+        );
+    }
+}
+
+#[test]
+fn batches_have_the_paper_shape_and_are_deterministic() {
+    let (_dir, ds) = dataset(false, 2);
+    assert!(ds.is_cached());
+    let sampler = MetaBatchSampler::new(ds.clone(), config(3)).unwrap();
+    let batch = sampler.sample(Split::Train, 0).unwrap();
+    batch.validate().unwrap();
+    assert_eq!(batch.len(), 3);
+    for t in &batch.tasks {
+        assert_eq!(t.human.frames.t, 40);
+        assert_eq!(t.robot.frames.t, 40);
+        assert_eq!(t.robot.states.t, 40);
+        assert_eq!(t.robot.states.dim, 9);
+        assert_eq!(t.robot.actions.dim, 6);
+        assert_eq!(t.robot.gripper.len(), 40);
+        assert_eq!(t.human.frames.frame_shape(), [3, 12, 16]);
+        assert!(t.human.meta.domain.starts_with("human"));
+        assert_eq!(t.robot.meta.domain, "robot");
+        assert_eq!(t.human.meta.task_id, t.task.id);
+        assert_eq!(t.robot.meta.task_id, t.task.id);
+        assert!(t.inner_actions.is_none());
+        assert_eq!(ds.manifest().split_of(&t.task.id), Some(Split::Train));
+    }
+    let ids: std::collections::BTreeSet<_> = batch.tasks.iter().map(|t| &t.task.id).collect();
+    assert_eq!(ids.len(), 3, "tasks of a batch are distinct");
+    assert_eq!(
+        sampler.sample(Split::Train, 0).unwrap(),
+        batch,
+        "same index, same batch"
+    );
+    assert_ne!(
+        sampler.sample(Split::Train, 1).unwrap(),
+        batch,
+        "another index, another batch"
+    );
+    let other = MetaBatchSampler::new(
+        ds.clone(),
+        SamplerConfig {
+            seed: 10,
+            ..config(3)
+        },
+    )
+    .unwrap();
+    assert_ne!(
+        other.sample(Split::Train, 0).unwrap(),
+        batch,
+        "another seed, another batch"
+    );
+    // Validation batches come from validation tasks.
+    let v = MetaBatchSampler::new(ds.clone(), config(2))
+        .unwrap()
+        .sample(Split::Validation, 0)
+        .unwrap();
+    assert!(v
+        .tasks
+        .iter()
+        .all(|t| ds.manifest().split_of(&t.task.id) == Some(Split::Validation)));
+}
+
+#[test]
+fn frames_are_in_time_order_and_augmentation_is_training_only() {
+    let (_dir, ds) = dataset(false, 1);
+    let plain = SamplerConfig {
+        augmentation: None,
+        normalize_states: false,
+        ..config(2)
+    };
+    let aug = SamplerConfig {
+        normalize_states: false,
+        ..config(2)
+    };
+    let s_plain = MetaBatchSampler::new(ds.clone(), plain).unwrap();
+    let s_aug = MetaBatchSampler::new(ds.clone(), aug).unwrap();
+    let (a, b) = (
+        s_plain.sample(Split::Train, 4).unwrap(),
+        s_aug.sample(Split::Train, 4).unwrap(),
+    );
+    for (x, y) in a.tasks.iter().zip(&b.tasks) {
+        // Same tasks, same steps (states are not augmented) ...
+        assert_eq!(x.task, y.task);
+        assert_eq!(x.robot.states, y.robot.states);
+        // ... different colours.
+        assert_ne!(x.robot.frames.data, y.robot.frames.data);
+        assert_ne!(x.human.frames.data, y.human.frames.data);
+        assert!(y.robot.frames.data.iter().all(|v| (0.0..=1.0).contains(v)));
+        // The synthetic object moves monotonically in state dimension 0: time order holds.
+        let s0: Vec<f32> = (0..40).map(|i| x.robot.states.row(i)[0]).collect();
+        assert!(s0.windows(2).all(|w| w[0] <= w[1] + 1e-6), "{s0:?}");
+        // Un-augmented frames are exactly the stored bytes.
+        assert!(x
+            .robot
+            .frames
+            .data
+            .iter()
+            .all(|v| (v * 255.0 - (v * 255.0).round()).abs() < 1e-3));
+    }
+    // Validation: no augmentation even when configured.
+    let (va, vb) = (
+        s_plain.sample(Split::Validation, 0).unwrap(),
+        s_aug.sample(Split::Validation, 0).unwrap(),
+    );
+    assert_eq!(va, vb);
+    let _ = dequantise(0);
+}
+
+#[test]
+fn state_normalisation_uses_the_training_split_and_serialises() {
+    let (_dir, ds) = dataset(false, 2);
+    let norm = StateNormalization::compute(&ds, Split::Train).unwrap();
+    assert_eq!(norm.mean.len(), 9);
+    // Recompute by hand over the training robot demos.
+    let mut n = 0usize;
+    let mut sum = [0.0f64; 9];
+    for t in ds.tasks_in(Split::Train) {
+        for &i in &t.robot {
+            let d = ds.demo(i).unwrap();
+            for row in d.states.chunks_exact(9) {
+                n += 1;
+                for k in 0..9 {
+                    sum[k] += row[k] as f64;
+                }
+            }
+        }
+    }
+    assert_eq!(norm.samples, n as u64);
+    for (m, s) in norm.mean.iter().zip(sum) {
+        assert!((*m as f64 - s / n as f64).abs() < 1e-5);
+    }
+    // Dimension 2 (the first point's z) is constant: centred, not scaled.
+    assert_eq!(norm.std[2], 1.0);
+    assert!(norm.std[0] > 0.01);
+    let val = StateNormalization::compute(&ds, Split::Validation).unwrap();
+    assert_ne!(val.mean, norm.mean, "statistics depend on the split");
+    let json = serde_json::to_string(&norm).unwrap();
+    assert_eq!(
+        serde_json::from_str::<StateNormalization>(&json).unwrap(),
+        norm
+    );
+    assert!(
+        serde_json::from_str::<StateNormalization>(&json.replacen('{', "{\"x\":1,", 1)).is_err()
+    );
+
+    let sampler = MetaBatchSampler::new(ds.clone(), config(2)).unwrap();
+    assert_eq!(sampler.normalization(), Some(&norm));
+    let raw = MetaBatchSampler::new(
+        ds.clone(),
+        SamplerConfig {
+            normalize_states: false,
+            ..config(2)
+        },
+    )
+    .unwrap();
+    let (a, b) = (
+        sampler.sample(Split::Train, 2).unwrap(),
+        raw.sample(Split::Train, 2).unwrap(),
+    );
+    for (x, y) in a.tasks.iter().zip(&b.tasks) {
+        for (i, (u, v)) in x
+            .robot
+            .states
+            .data
+            .iter()
+            .zip(&y.robot.states.data)
+            .enumerate()
+        {
+            let k = i % 9;
+            assert!((u - (v - norm.mean[k]) / norm.std[k]).abs() < 1e-5);
+        }
+    }
+}
+
+#[test]
+fn robot_inner_demos_for_mil_style_learners() {
+    let (_dir, ds) = dataset(false, 2);
+    let sampler = MetaBatchSampler::new(
+        ds.clone(),
+        SamplerConfig {
+            inner: InnerDemo::Robot,
+            ..config(2)
+        },
+    )
+    .unwrap();
+    let batch = sampler.sample(Split::Train, 0).unwrap();
+    for t in &batch.tasks {
+        let inner = t.inner_actions.as_ref().unwrap();
+        assert_eq!(inner.frames, t.human.frames);
+        assert_eq!(inner.meta.domain, "robot");
+        assert_ne!(
+            inner.meta.seed, t.robot.meta.seed,
+            "two different robot demos"
+        );
+    }
+    // Only one robot demo per task: no task is usable.
+    let (_dir1, ds1) = dataset(false, 1);
+    let s = MetaBatchSampler::new(
+        ds1,
+        SamplerConfig {
+            inner: InnerDemo::Robot,
+            ..config(1)
+        },
+    )
+    .unwrap();
+    let err = s.sample(Split::Train, 0).unwrap_err();
+    assert!(err.to_string().contains("two robot"), "{err}");
+}
+
+#[test]
+fn human_domain_filter_and_too_few_tasks() {
+    let (_dir, ds) = dataset(false, 1);
+    let s = MetaBatchSampler::new(
+        ds.clone(),
+        SamplerConfig {
+            human_domains: vec![Domain::HumanOtherRoom],
+            ..config(4)
+        },
+    )
+    .unwrap();
+    let b = s.sample(Split::Train, 3).unwrap();
+    assert!(b
+        .tasks
+        .iter()
+        .all(|t| t.human.meta.domain == "human-other-room"));
+    let err = MetaBatchSampler::new(ds.clone(), config(5))
+        .unwrap()
+        .sample(Split::Train, 0)
+        .unwrap_err();
+    assert!(
+        matches!(err, DataError::Dataset { .. }) && err.to_string().contains("has 4 tasks"),
+        "{err}"
+    );
+    assert!(MetaBatchSampler::new(
+        ds,
+        SamplerConfig {
+            human_domains: vec![Domain::Robot],
+            ..config(1)
+        }
+    )
+    .is_err());
+}
+
+#[test]
+fn stream_mode_gives_the_same_batches_as_the_memory_cache() {
+    let (dir, ds) = dataset(true, 1);
+    let streamed = Arc::new(
+        Dataset::open(
+            dir.path(),
+            &DatasetOptions {
+                cache: CacheMode::Stream,
+                verify_hashes: true,
+            },
+        )
+        .unwrap(),
+    );
+    assert!(!streamed.is_cached());
+    assert_eq!(streamed.cached_bytes(), 0);
+    assert!(ds.cached_bytes() > 0);
+    let auto_small = Dataset::open(
+        dir.path(),
+        &DatasetOptions {
+            cache: CacheMode::Auto { max_bytes: 1000 },
+            verify_hashes: true,
+        },
+    )
+    .unwrap();
+    assert!(!auto_small.is_cached(), "over budget: streams");
+    let a = MetaBatchSampler::new(ds, config(3))
+        .unwrap()
+        .sample(Split::Train, 7)
+        .unwrap();
+    let b = MetaBatchSampler::new(streamed, config(3))
+        .unwrap()
+        .sample(Split::Train, 7)
+        .unwrap();
+    assert_eq!(a, b);
+    assert!(a.tasks[0].robot.depth.as_ref().is_some_and(|d| d.t == 40));
+}
+
+#[test]
+fn open_fails_on_a_changed_file_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    generate(&common::small_source(false), &common::quiet(1), dir.path()).unwrap();
+    let m = Manifest::read(dir.path()).unwrap();
+    let victim = dir.path().join(&m.demos[5].file);
+    let mut b = std::fs::read(&victim).unwrap();
+    let n = b.len();
+    b[n / 2] ^= 0x10;
+    std::fs::write(&victim, &b).unwrap();
+    let err = Dataset::open(dir.path(), &DatasetOptions::default()).unwrap_err();
+    assert!(matches!(err, DataError::HashMismatch { .. }), "{err}");
+    assert!(err.to_string().contains(&m.demos[5].file), "{err}");
+    // Without hash checks the decoder still refuses the corrupted chunk.
+    let err = Dataset::open(
+        dir.path(),
+        &DatasetOptions {
+            verify_hashes: false,
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains(&m.demos[5].file), "{err}");
+}
+
+#[test]
+fn gif_of_a_demo_has_every_frame() {
+    let (dir, ds) = dataset(false, 1);
+    let demo = ds.demo(0).unwrap();
+    let out = dir.path().join("demo.gif");
+    daml_data::write_demo_gif(&demo, 2, &out).unwrap();
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut dec = opts.read_info(std::fs::File::open(&out).unwrap()).unwrap();
+    assert_eq!((dec.width() as usize, dec.height() as usize), (32, 24));
+    let mut frames = 0;
+    while let Some(f) = dec.read_next_frame().unwrap() {
+        assert_eq!(f.delay, 10);
+        frames += 1;
+    }
+    assert_eq!(frames, demo.len());
+}
+
+#[test]
+fn prefetcher_yields_the_sampled_batches_in_order() {
+    let (_dir, ds) = dataset(false, 1);
+    let sampler = MetaBatchSampler::new(ds, config(2)).unwrap();
+    let ahead: Vec<_> = sampler
+        .prefetch(Split::Train, 5, 2)
+        .take(3)
+        .map(|b| b.unwrap())
+        .collect();
+    for (k, b) in ahead.iter().enumerate() {
+        assert_eq!(*b, sampler.sample(Split::Train, 5 + k as u64).unwrap());
+    }
+    // Dropping a prefetcher with batches still queued ends its thread.
+    let p = sampler.prefetch(Split::Validation, 0, 4);
+    drop(p);
+    // A failing split ends the stream after its error.
+    let bad = MetaBatchSampler::new(sampler.dataset().clone(), config(3)).unwrap();
+    let mut it = bad.prefetch(Split::Validation, 0, 1);
+    assert!(it.next().unwrap().is_err());
+    assert!(it.next().is_none());
+}

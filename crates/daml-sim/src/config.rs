@@ -1,0 +1,88 @@
+//! Simulation settings shared by every scene.
+
+use daml_render::Resolution;
+use serde::{Deserialize, Serialize};
+
+use crate::{Result, SimError};
+
+/// Settings of a simulated episode. Every field has a documented default, so a config file
+/// only names what it changes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Rendered image size (default 64 x 64, the CPU presets; the paper used 100x90 for
+    /// placing and pushing, 110x90 for pick-and-place, 100x100 for Sawyer, 125x125 for sim-push).
+    pub resolution: Resolution,
+    /// Control (and observation) rate in Hz (default 10, as in the paper).
+    pub control_hz: f64,
+    /// Physics steps per control step (default 10, i.e. 100 Hz physics).
+    pub substeps: usize,
+    /// Episode length in control steps; `None` (default) uses the scene's own length
+    /// (pushing 60, placing 40, pick-place 90, sim-push 100).
+    pub episode_steps: Option<usize>,
+    /// Largest gripper speed a twist action may command, m/s (default 0.3).
+    pub max_linear_speed: f64,
+    /// Largest gripper angular speed, rad/s (default 1.0).
+    pub max_angular_speed: f64,
+    /// Damping of the resolved-rate least squares (default 0.02).
+    pub damping: f64,
+    /// Half-width of the uniform lighting noise of the other-room domain (default 0.3, the
+    /// paper's colour augmentation range).
+    pub lighting_noise: f32,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            resolution: Resolution::CPU,
+            control_hz: 10.0,
+            substeps: 10,
+            episode_steps: None,
+            max_linear_speed: 0.3,
+            max_angular_speed: 1.0,
+            damping: 0.02,
+            lighting_noise: 0.3,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(SimError::InvalidConfig(m));
+        if !(self.control_hz > 0.5 && self.control_hz <= 100.0) {
+            return bad(format!("control_hz {} outside (0.5, 100]", self.control_hz));
+        }
+        if self.substeps == 0 || self.substeps > 100 {
+            return bad(format!("substeps {} outside 1..=100", self.substeps));
+        }
+        if self.resolution.width < 8
+            || self.resolution.height < 8
+            || self.resolution.width > 1024
+            || self.resolution.height > 1024
+        {
+            return bad(format!(
+                "resolution {}x{} outside 8..=1024",
+                self.resolution.width, self.resolution.height
+            ));
+        }
+        if self.episode_steps == Some(0) {
+            return bad("episode_steps must be positive".into());
+        }
+        if !(self.max_linear_speed > 0.0 && self.max_angular_speed > 0.0 && self.damping >= 0.0) {
+            return bad("speeds must be positive and damping non-negative".into());
+        }
+        if !(0.0..=1.0).contains(&self.lighting_noise) {
+            return bad(format!(
+                "lighting_noise {} outside [0, 1]",
+                self.lighting_noise
+            ));
+        }
+        Ok(())
+    }
+
+    /// Seconds per control step.
+    pub fn control_dt(&self) -> f64 {
+        1.0 / self.control_hz
+    }
+}

@@ -1,0 +1,55 @@
+//! The simulated world of the DAML reproduction.
+//!
+//! Four rapier3d scenes stand in for the paper's experiments: **pushing** (a target and a
+//! distractor; push the target to the robot's resting left gripper), **placing** (drop the
+//! held object into the target container among two distractors), **pick-place** (RGB-D; pick
+//! the object, place it into the target container) and **sim-push** (Table 3: a 7-DoF arm
+//! pushes the target onto a fixed goal with joint-velocity actions). Control runs at 10 Hz
+//! over physics sub-steps; an episode is deterministic for its seed.
+//!
+//! The actor's end effector is a kinematic body that follows the forward kinematics of a
+//! `daml-robots` arm after resolved-rate control, so the same code drives the PR2, the
+//! Sawyer, a URDF from a file, or a human arm; the arm itself is drawn from the same
+//! kinematics by `daml-render`.
+//!
+//! * [`objects`]: the procedural object and container library with fixed splits.
+//! * [`domain`]: robot / human-same-view / human-other-room, backgrounds, lighting.
+//! * [`demonstrators`]: the human pool (training and held-out evaluation demonstrators).
+//! * [`World`]: one episode; [`World::observe`] and [`World::apply`] are the policy interface.
+//! * [`expert`]: scripted robot expert and the human motion generator.
+//! * [`record_robot_demo`], [`record_human_demo`]: `daml_core` demos of a task.
+//! * [`rollout`]: closed-loop evaluation of any [`Controller`] (e.g. an adapted policy).
+//! * [`Outcome`]: success, misidentified task, or control failure.
+
+pub mod actor;
+pub mod config;
+pub mod demonstrators;
+pub mod domain;
+pub mod error;
+pub mod expert;
+mod math;
+pub mod objects;
+pub mod outcome;
+pub mod record;
+pub mod task;
+pub mod world;
+
+pub use actor::{robot_profile, RobotProfile};
+pub use config::SimConfig;
+pub use demonstrators::{
+    demonstrator, demonstrator_pool, Demonstrator, EVAL_DEMONSTRATORS, TRAIN_DEMONSTRATORS,
+};
+pub use domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
+pub use error::{Result, SimError};
+pub use expert::{Expert, ExpertCommand};
+pub use objects::{
+    container_spec, object_spec, ContainerSpec, ObjectSet, ObjectShape, ObjectSpec, Split,
+    SplitSizes,
+};
+pub use outcome::{Outcome, OutcomeCounts, OutcomeKind};
+pub use record::{
+    record_human_demo, record_robot_demo, record_robot_demo_in, rollout, run_expert, Controller,
+    PolicyController, RobotDemoKind, Rollout,
+};
+pub use task::{sample_task, SceneKind, TaskSpec};
+pub use world::{ActorSpec, Observation, World};

@@ -1,0 +1,220 @@
+//! Scenes and tasks: which objects a task uses, and where they start.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::objects::{
+    container_spec, object_spec, sim_push_texture, sim_push_texture_ids, ContainerSpec, ObjectSet,
+    ObjectSpec, Split,
+};
+use crate::{Result, SimError};
+
+/// The four simulated tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SceneKind {
+    /// Push the target past or within 5 cm of the robot's left gripper, not the distractor.
+    Pushing,
+    /// Drop the held object into the target container among two distractors.
+    Placing,
+    /// Pick the object and place it into the target container among two distractors (RGB-D).
+    PickPlace,
+    /// Table 3: push the target onto a fixed goal among one distractor; joint-velocity actions.
+    SimPush,
+}
+
+impl SceneKind {
+    /// All scenes.
+    pub const ALL: [SceneKind; 4] = [
+        SceneKind::Pushing,
+        SceneKind::Placing,
+        SceneKind::PickPlace,
+        SceneKind::SimPush,
+    ];
+
+    /// Parses `pushing`, `placing`, `pick-place`, `sim-push`.
+    pub fn parse(s: &str) -> Result<SceneKind> {
+        match s {
+            "pushing" => Ok(SceneKind::Pushing),
+            "placing" => Ok(SceneKind::Placing),
+            "pick-place" | "pick-and-place" => Ok(SceneKind::PickPlace),
+            "sim-push" => Ok(SceneKind::SimPush),
+            other => Err(SimError::UnknownName {
+                kind: "scene",
+                name: other.into(),
+                expected: "pushing, placing, pick-place, sim-push".into(),
+            }),
+        }
+    }
+
+    /// The scene's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SceneKind::Pushing => "pushing",
+            SceneKind::Placing => "placing",
+            SceneKind::PickPlace => "pick-place",
+            SceneKind::SimPush => "sim-push",
+        }
+    }
+
+    /// Control steps of an episode (3-8 s at 10 Hz as in the paper; sim-push 100 steps).
+    pub fn episode_steps(self) -> usize {
+        match self {
+            SceneKind::Pushing => 60,
+            SceneKind::Placing => 40,
+            SceneKind::PickPlace => 90,
+            SceneKind::SimPush => 100,
+        }
+    }
+
+    /// Whether observations include depth (pick-and-place is RGB-D).
+    pub fn has_depth(self) -> bool {
+        matches!(self, SceneKind::PickPlace)
+    }
+
+    /// Whether the robot's action includes a gripper command.
+    pub fn has_gripper_action(self) -> bool {
+        matches!(self, SceneKind::Placing | SceneKind::PickPlace)
+    }
+
+    /// Dimension of the continuous action: the 6-D gripper twist, or 7 joint velocities.
+    pub fn action_dim(self) -> usize {
+        match self {
+            SceneKind::SimPush => 7,
+            _ => 6,
+        }
+    }
+
+    /// Dimension of the robot state: the 9-D gripper points; sim-push adds 7 joint angles
+    /// and 7 joint velocities in front (23).
+    pub fn state_dim(self) -> usize {
+        match self {
+            SceneKind::SimPush => 23,
+            _ => 9,
+        }
+    }
+
+    /// The default object set of the scene (PR2 for the first three).
+    pub fn default_object_set(self) -> ObjectSet {
+        match self {
+            SceneKind::Pushing => ObjectSet::Pushing,
+            SceneKind::Placing => ObjectSet::Placing,
+            SceneKind::PickPlace => ObjectSet::PickPlace,
+            SceneKind::SimPush => ObjectSet::SimPush,
+        }
+    }
+}
+
+/// The objects of one task: what is manipulated and what distracts.
+///
+/// * pushing / sim-push: `target` and `distractors` are objects; the target is pushed.
+/// * placing / pick-place: `target` and `distractors` are containers; `item` is the object
+///   held (placing) or picked (pick-place).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// The scene.
+    pub scene: SceneKind,
+    /// The object set the ids come from.
+    pub object_set: ObjectSet,
+    /// Target object (pushing, sim-push) or target container (placing, pick-place).
+    pub target: u32,
+    /// Distractor objects or containers.
+    pub distractors: Vec<u32>,
+    /// Held or picked object (placing, pick-place).
+    #[serde(default)]
+    pub item: Option<u32>,
+    /// Sim-push only: texture ids of the target and the distractor.
+    #[serde(default)]
+    pub textures: Vec<u32>,
+}
+
+impl TaskSpec {
+    /// A task id for metadata: scene, set and object ids.
+    pub fn id(&self) -> String {
+        let d: Vec<String> = self.distractors.iter().map(u32::to_string).collect();
+        let mut s = format!("{}-t{}-d{}", self.scene.name(), self.target, d.join("_"));
+        if let Some(i) = self.item {
+            s.push_str(&format!("-i{i}"));
+        }
+        if !self.textures.is_empty() {
+            let t: Vec<String> = self.textures.iter().map(u32::to_string).collect();
+            s.push_str(&format!("-x{}", t.join("_")));
+        }
+        s
+    }
+
+    /// Every library id used, target first (for `daml_core::TaskInfo::objects`).
+    pub fn object_ids(&self) -> Vec<u32> {
+        let mut v = vec![self.target];
+        v.extend(&self.distractors);
+        v.extend(self.item);
+        v
+    }
+
+    /// The target and distractor objects (pushing, sim-push) with their materials.
+    pub fn objects(&self) -> Vec<ObjectSpec> {
+        let mut out: Vec<ObjectSpec> = std::iter::once(self.target)
+            .chain(self.distractors.iter().copied())
+            .map(object_spec)
+            .collect();
+        for (o, t) in out.iter_mut().zip(&self.textures) {
+            o.material = sim_push_texture(*t);
+        }
+        out
+    }
+
+    /// The target and distractor containers (placing, pick-place).
+    pub fn containers(&self) -> Vec<ContainerSpec> {
+        std::iter::once(self.target)
+            .chain(self.distractors.iter().copied())
+            .map(container_spec)
+            .collect()
+    }
+}
+
+/// Draws a task of `scene` from split `split` of `set`, deterministically for `seed`.
+pub fn sample_task(scene: SceneKind, set: ObjectSet, split: Split, seed: u64) -> Result<TaskSpec> {
+    let ids = set.ids(split);
+    let need = match scene {
+        SceneKind::Pushing | SceneKind::SimPush => 2,
+        SceneKind::Placing | SceneKind::PickPlace => 3,
+    };
+    if ids.len() < need {
+        return Err(SimError::Unsupported(format!(
+            "{:?} split {:?} has {} ids; {} needs {need}",
+            set,
+            split,
+            ids.len(),
+            scene.name()
+        )));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7a5c_0000);
+    let mut pick = Vec::new();
+    while pick.len() < need {
+        let id = ids[rng.random_range(0..ids.len())];
+        if !pick.contains(&id) {
+            pick.push(id);
+        }
+    }
+    let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
+        .then(|| ids[rng.random_range(0..ids.len())]);
+    let textures = if scene == SceneKind::SimPush {
+        let t = sim_push_texture_ids(split);
+        vec![
+            t[rng.random_range(0..t.len())],
+            t[rng.random_range(0..t.len())],
+        ]
+    } else {
+        Vec::new()
+    };
+    Ok(TaskSpec {
+        scene,
+        object_set: set,
+        target: pick[0],
+        distractors: pick[1..].to_vec(),
+        item,
+        textures,
+    })
+}

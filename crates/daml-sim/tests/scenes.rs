@@ -1,0 +1,404 @@
+//! Scenes: seeded rollouts are deterministic and match their golden digests; the experts and
+//! the human demonstrators succeed; demos have the shapes the data pipeline expects.
+
+use daml_core::Action;
+use daml_render::fnv1a64;
+use daml_sim::*;
+
+fn robot() -> ActorSpec {
+    ActorSpec::Robot {
+        name: "pr2".into(),
+        arm: None,
+    }
+}
+
+fn human(id: u32) -> ActorSpec {
+    ActorSpec::Human {
+        demonstrator: demonstrator(id),
+        robot: "pr2".into(),
+    }
+}
+
+/// Digest of the object poses and joint positions after every step of an expert episode.
+fn rollout_digest(scene: SceneKind, seed: u64) -> u64 {
+    let task = sample_task(scene, scene.default_object_set(), Split::Train, seed).unwrap();
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), seed).unwrap();
+    let mut expert = Expert::for_world(&world);
+    let mut bytes = Vec::new();
+    for _ in 0..world.episode_steps() {
+        let c = expert.command(&mut world).unwrap();
+        if scene == SceneKind::SimPush {
+            let qdot: Vec<f64> = world
+                .arm()
+                .twist_to_joint_velocities_world(&world, &c.twist);
+            world.step_joint_velocities(&qdot).unwrap();
+        } else {
+            world.step_twist(&c.twist, c.gripper_close).unwrap();
+        }
+        for i in 0..world.object_count() {
+            for v in world.object_pose(i).translation {
+                bytes.extend_from_slice(&((v * 1e5).round() as i64).to_le_bytes());
+            }
+        }
+        for v in world.joint_positions() {
+            bytes.extend_from_slice(&((v * 1e5).round() as i64).to_le_bytes());
+        }
+    }
+    fnv1a64(&bytes)
+}
+
+trait WorldTwist {
+    fn twist_to_joint_velocities_world(&self, world: &World, twist: &daml_core::Twist) -> Vec<f64>;
+}
+
+impl WorldTwist for daml_robots::UrdfArm {
+    fn twist_to_joint_velocities_world(&self, world: &World, twist: &daml_core::Twist) -> Vec<f64> {
+        use daml_core::Embodiment;
+        // The PR2's base is not rotated in the scenes, so the world twist is the base twist.
+        self.twist_to_joint_velocities(world.joint_positions(), twist, world.config().damping)
+            .unwrap()
+    }
+}
+
+#[test]
+fn seeded_rollouts_are_deterministic_and_match_golden_digests() {
+    let golden = [
+        (SceneKind::Pushing, GOLDEN[0]),
+        (SceneKind::Placing, GOLDEN[1]),
+        (SceneKind::PickPlace, GOLDEN[2]),
+        (SceneKind::SimPush, GOLDEN[3]),
+    ];
+    let mut got = Vec::new();
+    for (scene, _) in golden {
+        let a = rollout_digest(scene, 7);
+        assert_eq!(
+            a,
+            rollout_digest(scene, 7),
+            "{} is not deterministic",
+            scene.name()
+        );
+        got.push(a);
+    }
+    for ((scene, want), have) in golden.iter().zip(&got) {
+        assert_eq!(
+            *have,
+            *want,
+            "{} digest {have:#x} (all: {got:#x?})",
+            scene.name()
+        );
+    }
+}
+
+/// Digests recorded from the rollouts above; a change means the simulation changed.
+const GOLDEN: [u64; 4] = [
+    0xe4ce_b3fd_4707_44a1,
+    0x37a6_4807_7257_f78e,
+    0xf944_ccc6_04f3_f4e1,
+    0xf86f_7084_bf92_917b,
+];
+
+fn success_rate(
+    scene: SceneKind,
+    domain: Domain,
+    episodes: u64,
+    human_actor: bool,
+) -> OutcomeCounts {
+    let mut counts = OutcomeCounts::default();
+    for seed in 0..episodes {
+        let task =
+            sample_task(scene, scene.default_object_set(), Split::Train, 1000 + seed).unwrap();
+        let actor = if human_actor {
+            human((seed % 8) as u32)
+        } else {
+            robot()
+        };
+        let mut world =
+            World::new(&task, domain, actor, &SimConfig::default(), 1000 + seed).unwrap();
+        counts.add(&run_expert(&mut world).unwrap());
+    }
+    counts
+}
+
+#[test]
+fn robot_experts_succeed_on_at_least_95_percent() {
+    for scene in SceneKind::ALL {
+        let c = success_rate(scene, Domain::Robot, 20, false);
+        assert!(c.success_rate() >= 0.95, "{}: {c:?}", scene.name());
+    }
+}
+
+#[test]
+fn human_demonstrators_succeed_on_at_least_95_percent() {
+    for scene in [SceneKind::Pushing, SceneKind::Placing, SceneKind::PickPlace] {
+        let c = success_rate(scene, Domain::HumanSameView, 20, true);
+        assert!(c.success_rate() >= 0.95, "{}: {c:?}", scene.name());
+    }
+    let c = success_rate(
+        SceneKind::Pushing,
+        Domain::HumanOtherRoom { background: 3 },
+        10,
+        true,
+    );
+    assert!(c.success_rate() >= 0.9, "other room: {c:?}");
+}
+
+#[test]
+fn doing_nothing_fails_and_pushing_the_distractor_is_misidentification() {
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Test, 3).unwrap();
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 3).unwrap();
+    let mut idle = |_: &Observation| -> Result<Action> {
+        Ok(Action {
+            command: vec![0.0; 6],
+            gripper_close: None,
+            poses: Vec::new(),
+        })
+    };
+    let r = rollout(&mut world, &mut idle, false).unwrap();
+    assert_eq!(
+        r.outcome.kind,
+        OutcomeKind::ControlFailure,
+        "{:?}",
+        r.outcome
+    );
+    assert_eq!(r.steps, 60);
+
+    // A controller that pushes the distractor instead, steering by the tool position in the
+    // state (the first gripper point is the tool point).
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 3).unwrap();
+    let d = world.object_pose(1).translation;
+    let mut phase = 0;
+    let mut wrong = move |obs: &Observation| -> Result<Action> {
+        let p = [
+            f64::from(obs.state[0]),
+            f64::from(obs.state[1]),
+            f64::from(obs.state[2]),
+        ];
+        let goal = match phase {
+            0 => [d[0], d[1] - 0.1, 0.1],
+            1 => [d[0], d[1] - 0.1, 0.035],
+            _ => [d[0], d[1] + 0.3, 0.035],
+        };
+        let e = [goal[0] - p[0], goal[1] - p[1], goal[2] - p[2]];
+        if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() < 0.015 {
+            phase += 1;
+        }
+        let v: Vec<f32> = e
+            .iter()
+            .map(|x| (3.0 * x).clamp(-0.15, 0.15) as f32)
+            .collect();
+        Ok(Action {
+            command: vec![v[0], v[1], v[2], 0.0, 0.0, 0.0],
+            gripper_close: None,
+            poses: Vec::new(),
+        })
+    };
+    let r = rollout(&mut world, &mut wrong, false).unwrap();
+    assert_eq!(
+        r.outcome.kind,
+        OutcomeKind::MisidentifiedTask,
+        "{:?}",
+        r.outcome
+    );
+}
+
+#[test]
+fn recorded_demos_have_consistent_shapes() {
+    let config = SimConfig::default();
+    for scene in SceneKind::ALL {
+        let task = sample_task(scene, scene.default_object_set(), Split::Train, 5).unwrap();
+        let (demo, outcome) =
+            record_robot_demo(&task, "pr2", RobotDemoKind::Teleoperated, &config, 5).unwrap();
+        demo.validate().unwrap();
+        assert!(outcome.success(), "{}: {outcome:?}", scene.name());
+        assert_eq!(demo.len(), scene.episode_steps());
+        assert_eq!(demo.frames.frame_shape(), [3, 64, 64]);
+        assert_eq!(demo.states.dim, scene.state_dim());
+        assert_eq!(demo.actions.dim, scene.action_dim());
+        assert_eq!(demo.depth.is_some(), scene.has_depth());
+        assert_eq!(demo.gripper.is_empty(), !scene.has_gripper_action());
+        assert_eq!(demo.contact_pose.is_some(), scene == SceneKind::PickPlace);
+        assert_eq!(demo.final_pose.len(), 9);
+        assert_eq!(demo.meta.scene, scene.name());
+        assert_eq!(demo.meta.objects, task.object_ids());
+        if scene != SceneKind::SimPush {
+            let (h, o) =
+                record_human_demo(&task, Domain::HumanSameView, 2, "pr2", &config, 5).unwrap();
+            h.validate().unwrap();
+            assert!(o.success(), "human {}: {o:?}", scene.name());
+            assert_eq!(h.depth.is_some(), scene.has_depth());
+            assert_eq!(h.meta.domain, "human-same-view");
+        }
+    }
+}
+
+#[test]
+fn kinesthetic_sawyer_demo_shows_the_guiding_human() {
+    let task = sample_task(
+        SceneKind::Placing,
+        ObjectSet::SawyerPlacing,
+        Split::Train,
+        4,
+    )
+    .unwrap();
+    let config = SimConfig::default();
+    let (kin, outcome) =
+        record_robot_demo(&task, "sawyer", RobotDemoKind::Kinesthetic, &config, 4).unwrap();
+    kin.validate().unwrap();
+    assert!(outcome.success(), "{outcome:?}");
+    assert_eq!(kin.actions.dim, 9);
+    assert_eq!(kin.meta.kind, "kinesthetic");
+    let (tele, _) =
+        record_robot_demo(&task, "sawyer", RobotDemoKind::Teleoperated, &config, 4).unwrap();
+    // Same task and seed; only the guiding arm differs, so the first frames differ.
+    assert_ne!(kin.frames.frame(0), tele.frames.frame(0));
+}
+
+#[test]
+fn other_room_domain_changes_camera_background_and_light() {
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 1).unwrap();
+    let config = SimConfig::default();
+    let same = World::new(&task, Domain::HumanSameView, human(0), &config, 1)
+        .unwrap()
+        .render()
+        .unwrap();
+    let bg1 = World::new(
+        &task,
+        Domain::HumanOtherRoom { background: 1 },
+        human(0),
+        &config,
+        1,
+    )
+    .unwrap()
+    .render()
+    .unwrap();
+    let bg11 = World::new(
+        &task,
+        Domain::HumanOtherRoom { background: 11 },
+        human(0),
+        &config,
+        1,
+    )
+    .unwrap()
+    .render()
+    .unwrap();
+    assert_ne!(same.digest(), bg1.digest());
+    assert_ne!(bg1.digest(), bg11.digest());
+}
+
+#[test]
+fn policy_rollouts_take_a_controller() {
+    struct Still;
+    impl daml_core::AdaptedPolicy for Still {
+        fn act(
+            &mut self,
+            rgb: &[f32],
+            depth: Option<&[f32]>,
+            state: &[f32],
+        ) -> daml_core::Result<Action> {
+            assert_eq!(rgb.len(), 3 * 64 * 64);
+            assert!(depth.is_some());
+            assert_eq!(state.len(), 9);
+            Ok(Action {
+                command: vec![0.0, 0.0, 0.05, 0.0, 0.0, 0.0],
+                gripper_close: Some(false),
+                poses: Vec::new(),
+            })
+        }
+    }
+    let task = sample_task(SceneKind::PickPlace, ObjectSet::PickPlace, Split::Test, 2).unwrap();
+    let mut world = World::new(
+        &task,
+        Domain::Robot,
+        robot(),
+        &SimConfig {
+            episode_steps: Some(5),
+            ..Default::default()
+        },
+        2,
+    )
+    .unwrap();
+    let r = rollout(&mut world, &mut PolicyController(Still), true).unwrap();
+    assert_eq!(r.steps, 5);
+    assert_eq!(r.frames.unwrap().t, 5);
+    assert!(!r.outcome.success());
+}
+
+#[test]
+fn bad_actions_and_requests_are_errors() {
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 1).unwrap();
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 1).unwrap();
+    let short = Action {
+        command: vec![0.0; 3],
+        gripper_close: None,
+        poses: Vec::new(),
+    };
+    assert!(matches!(
+        world.apply(&short),
+        Err(SimError::InvalidAction { .. })
+    ));
+    let nan = Action {
+        command: vec![f32::NAN; 6],
+        gripper_close: None,
+        poses: Vec::new(),
+    };
+    assert!(world.apply(&nan).is_err());
+    assert!(World::new(
+        &task,
+        Domain::HumanSameView,
+        robot(),
+        &SimConfig::default(),
+        1
+    )
+    .is_err());
+    let sim_push = sample_task(SceneKind::SimPush, ObjectSet::SimPush, Split::Train, 1).unwrap();
+    assert!(World::new(
+        &sim_push,
+        Domain::HumanSameView,
+        human(1),
+        &SimConfig::default(),
+        1
+    )
+    .is_err());
+    assert!(World::new(
+        &task,
+        Domain::Robot,
+        robot(),
+        &SimConfig {
+            substeps: 0,
+            ..Default::default()
+        },
+        1
+    )
+    .is_err());
+    assert!(SceneKind::parse("juggling").is_err());
+    assert!(Domain::parse("human-other-room:13").is_err());
+}
+
+#[test]
+fn a_urdf_from_a_file_drives_the_scene_and_a_malformed_one_is_an_error() {
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../robots/pr2/pr2_right_arm.urdf"
+    ));
+    let arm = daml_robots::robot_from_file(path, "pr2").unwrap();
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 2).unwrap();
+    let mut world = World::new(
+        &task,
+        Domain::Robot,
+        ActorSpec::Robot {
+            name: "pr2".into(),
+            arm: Some(arm),
+        },
+        &SimConfig::default(),
+        2,
+    )
+    .unwrap();
+    assert!(run_expert(&mut world).unwrap().success());
+    let dir = std::env::temp_dir().join(format!("daml-sim-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("broken.urdf");
+    std::fs::write(&bad, "<robot name=\"x\"><link name=\"base_link\"/></robot>").unwrap();
+    let err = daml_robots::robot_from_file(&bad, "pr2").unwrap_err();
+    assert!(err.to_string().contains("broken.urdf"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
