@@ -6,6 +6,7 @@
 
 mod bench_cmd;
 mod data_cmd;
+mod sim_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -26,6 +27,8 @@ enum Command {
     Bench(bench_cmd::BenchArgs),
     /// Demonstration datasets: generate, inspect, view.
     Data(data_cmd::DataArgs),
+    /// The simulated world: render frames, measure the scripted experts.
+    Sim(sim_cmd::SimArgs),
 }
 
 fn main() {
@@ -33,6 +36,7 @@ fn main() {
     let result = match cli.command {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Data(args) => data_cmd::run(args),
+        Command::Sim(args) => sim_cmd::run(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
