@@ -11,9 +11,11 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use daml_data::{
-    generate, read_demo_file, write_demo_gif, Domain, GenerateConfig, Manifest, RandomSource,
-    RandomSourceConfig, TaskLimits,
+    generate, read_demo_file, write_demo_gif, DemoSource, Domain, GenerateConfig, Manifest,
+    RandomSource, RandomSourceConfig, TaskLimits,
 };
+use daml_render::Resolution;
+use daml_sim::{SceneKind, SimConfig, SimSource, SimSourceConfig};
 use rayon::prelude::*;
 
 /// Arguments of `paper_repro data`.
@@ -66,9 +68,25 @@ enum Robot {
 /// Where demos come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Source {
+    /// The simulated world: rendered scenes, scripted robot expert, human demonstrators.
+    Sim,
     /// Synthetic demos (a coloured square moving over a gradient), with the scene's image
     /// size, depth and gripper channels: for testing the pipeline.
     Random,
+}
+
+/// Dataset sizes. Task counts are per split; `--tasks`, `--eval-tasks`, `--demos-per-task`
+/// and `--size` override them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum DataPreset {
+    /// 4 training, 2 validation and 2 held-out tasks, 2 demos each, 32x32: seconds.
+    Smoke,
+    /// Every object of the scene's library, 5 demos per object per domain, 64x64 (the CPU
+    /// reproduction; pushing: 100 tasks, 1,500 demos, about a minute on 2 cores).
+    Cpu,
+    /// Every object, 10 demos per object per domain (the paper's proportions), at the
+    /// paper's image size.
+    Paper,
 }
 
 #[derive(Debug, Args)]
@@ -82,17 +100,20 @@ struct GenerateArgs {
     /// Output dataset directory (created; an existing dataset there is completed).
     #[arg(long)]
     out: PathBuf,
-    /// Training tasks (default 8; `--tasks 64 --demos-per-task 10` gives the paper's 640
-    /// pushing robot demos).
-    #[arg(long, default_value_t = 8)]
-    tasks: usize,
-    /// Validation tasks and held-out tasks, each (default 2).
-    #[arg(long, default_value_t = 2)]
-    eval_tasks: usize,
-    /// Robot demos per task, and as many human demos per human domain (default 10, the
-    /// paper's "around 10 trials" per object).
-    #[arg(long, default_value_t = 10)]
-    demos_per_task: u32,
+    /// Size preset (default cpu).
+    #[arg(long, value_enum, default_value = "cpu")]
+    preset: DataPreset,
+    /// Training tasks (default: the preset's; the sim source has one task per object, so
+    /// `--tasks 64 --demos-per-task 10` gives the paper's 640 pushing robot demos).
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// Validation tasks and held-out tasks, each (default: the preset's).
+    #[arg(long)]
+    eval_tasks: Option<usize>,
+    /// Robot demos per task, and as many human demos per human domain (default: the
+    /// preset's; the paper has "around 10 trials" per object).
+    #[arg(long)]
+    demos_per_task: Option<u32>,
     /// Human domains (repeat or comma-separate): human-same-view, human-other-room. Default:
     /// both for pushing, human-same-view otherwise.
     #[arg(long, value_delimiter = ',')]
@@ -100,12 +121,12 @@ struct GenerateArgs {
     /// Base seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Image size WIDTHxHEIGHT (default: the paper's, 100x90 pushing/placing, 110x90
-    /// pick-place, 100x100 Sawyer, 125x125 sim-push).
+    /// Image size WIDTHxHEIGHT (default: the preset's; the paper preset uses the paper's
+    /// 100x90 pushing/placing, 110x90 pick-place, 100x100 Sawyer, 125x125 sim-push).
     #[arg(long)]
     size: Option<String>,
     /// Demo source.
-    #[arg(long, value_enum, default_value = "random")]
+    #[arg(long, value_enum, default_value = "sim")]
     source: Source,
     /// Worker threads (default: all cores).
     #[arg(long)]
@@ -161,18 +182,29 @@ fn parse_size(s: &str) -> anyhow::Result<(usize, usize)> {
 }
 
 fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
-    let (width, height) = match &a.size {
-        Some(s) => parse_size(s)?,
-        None => match (a.scene, a.robot) {
+    // (train tasks, eval tasks, demos per task, size); `None` tasks: all the library has.
+    let (p_tasks, p_eval, p_demos, p_size) = match a.preset {
+        DataPreset::Smoke => (Some(4), Some(2), 2, Some((32, 32))),
+        DataPreset::Cpu => (None, None, 5, Some((64, 64))),
+        DataPreset::Paper => (None, None, 10, None),
+    };
+    let (width, height) = match (&a.size, p_size) {
+        (Some(s), _) => parse_size(s)?,
+        (None, Some(wh)) => wh,
+        (None, None) => match (a.scene, a.robot) {
             (Scene::SimPush, _) => (125, 125),
             (_, Robot::Sawyer) => (100, 100),
             (Scene::PickPlace, _) => (110, 90),
             _ => (100, 90),
         },
     };
+    let tasks = a.tasks.or(p_tasks);
+    let eval_tasks = a.eval_tasks.or(p_eval);
+    let demos_per_task = a.demos_per_task.unwrap_or(p_demos);
     let domains: Vec<Domain> = if a.domain.is_empty() {
         match a.scene {
             Scene::Pushing => vec![Domain::HumanSameView, Domain::HumanOtherRoom],
+            Scene::SimPush if a.source == Source::Sim => Vec::new(),
             _ => vec![Domain::HumanSameView],
         }
     } else {
@@ -185,11 +217,11 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
         Robot::Pr2 => "pr2",
         Robot::Sawyer => "sawyer",
     };
-    let source = match a.source {
-        Source::Random => RandomSource::new(RandomSourceConfig {
+    let source: Box<dyn DemoSource> = match a.source {
+        Source::Random => Box::new(RandomSource::new(RandomSourceConfig {
             scene: a.scene.name().into(),
             robot: robot.into(),
-            tasks: [a.tasks, a.eval_tasks, a.eval_tasks],
+            tasks: [tasks.unwrap_or(8), eval_tasks.unwrap_or(2), eval_tasks.unwrap_or(2)],
             height,
             width,
             depth: a.scene == Scene::PickPlace,
@@ -197,15 +229,28 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
             action_dim: if a.scene == Scene::SimPush { 7 } else { 6 },
             human_domains: domains.clone(),
             ..Default::default()
-        })?,
+        })?),
+        Source::Sim => {
+            let sim = SimConfig {
+                resolution: Resolution { width, height },
+                ..SimConfig::default()
+            };
+            Box::new(SimSource::new(SimSourceConfig {
+                scene: SceneKind::parse(a.scene.name())?,
+                robot: robot.into(),
+                sim,
+                human_domains: Some(domains.clone()),
+                ..Default::default()
+            })?)
+        }
     };
     let config = GenerateConfig {
         seed: a.seed,
-        demos_per_task: a.demos_per_task,
+        demos_per_task,
         tasks: TaskLimits {
-            train: Some(a.tasks),
-            validation: Some(a.eval_tasks),
-            held_out: Some(a.eval_tasks),
+            train: tasks,
+            validation: eval_tasks,
+            held_out: eval_tasks,
         },
         human_domains: domains,
         progress: !a.quiet,
@@ -214,7 +259,7 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
         .num_threads(a.threads.unwrap_or(0))
         .build()
         .context("building the thread pool")?;
-    let report = pool.install(|| generate(&source, &config, &a.out))?;
+    let report = pool.install(|| generate(source.as_ref(), &config, &a.out))?;
     let secs = report.elapsed.as_secs_f64();
     println!(
         "{}: {} demos written ({} frames, {:.1} MiB), {} valid demos kept, {} failed, in {secs:.1} s ({:.0} frames/s)",

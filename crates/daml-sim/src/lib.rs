@@ -19,6 +19,7 @@
 //! * [`expert`]: scripted robot expert and the human motion generator.
 //! * [`record_robot_demo`], [`record_human_demo`]: `daml_core` demos of a task.
 //! * [`rollout`]: closed-loop evaluation of any [`Controller`] (e.g. an adapted policy).
+//! * [`SimSource`]: the world as a `daml-data` demo source (`paper_repro data generate`).
 //! * [`Outcome`]: success, misidentified task, or control failure.
 
 pub mod actor;
@@ -31,6 +32,7 @@ mod math;
 pub mod objects;
 pub mod outcome;
 pub mod record;
+pub mod source;
 pub mod task;
 pub mod world;
 
@@ -51,5 +53,6 @@ pub use record::{
     record_human_demo, record_robot_demo, record_robot_demo_in, rollout, run_expert, Controller,
     PolicyController, RobotDemoKind, Rollout,
 };
+pub use source::{SimSource, SimSourceConfig};
 pub use task::{sample_task, SceneKind, TaskSpec};
 pub use world::{ActorSpec, Observation, World};

@@ -1,0 +1,391 @@
+//! [`SimSource`]: the simulated world as a `daml-data` [`DemoSource`], so that
+//! `paper_repro data generate` writes rendered human and robot demos of the scenes.
+//!
+//! * **Tasks**: one task per target object (pushing, sim-push) or target container (placing,
+//!   pick-place) of each split, in library order. The distractors (and the held or picked
+//!   item) are drawn from the same split, deterministically from the target id, so a task's
+//!   objects never leak across splits and the task list does not depend on the seed.
+//! * **Demonstrators**: human demo `i` of a task is shown by demonstrator
+//!   `pool[(i + target) % pool.len()]` of the split's pool (training and validation share
+//!   the training pool; held-out tasks use the evaluation demonstrators only).
+//! * **Backgrounds**: a `human-other-room` demo uses training background
+//!   `1 + (seed % 10)` for training and validation tasks, and a novel background (11 or 12)
+//!   for held-out tasks.
+//! * **Failures**: the scripted expert (and human motion) succeeds in about 98-100 % of
+//!   episodes. A failed episode is re-recorded from the next attempt seed (SHA-256 of the
+//!   demo seed and the attempt number) up to [`SimSourceConfig::max_attempts`] times, so a
+//!   dataset holds only successful demos and stays deterministic. The demo's metadata keeps
+//!   the seed the driver asked for; the attempt that produced it is a pure function of it.
+
+use daml_core::TaskInfo;
+use daml_data::{DataError, Demo, DemoSource, Domain as DataDomain, Split as DataSplit};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::demonstrators::demonstrator_pool;
+use crate::domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
+use crate::objects::{sim_push_texture_ids, ObjectSet, Split};
+use crate::record::{record_human_demo, record_robot_demo, RobotDemoKind};
+use crate::task::{SceneKind, TaskSpec};
+use crate::{SimConfig, SimError};
+
+/// Settings of the simulated demo source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSourceConfig {
+    /// Scene (default pushing).
+    pub scene: SceneKind,
+    /// Robot: `pr2` (teleoperated demos) or `sawyer` (kinesthetic demos) (default `pr2`).
+    pub robot: String,
+    /// Object set; `None` (default) uses the scene's own set (Sawyer placing uses the Sawyer
+    /// set).
+    pub object_set: Option<ObjectSet>,
+    /// Simulation settings (resolution, rates, episode length).
+    pub sim: SimConfig,
+    /// Human domains recorded by default (default: same view and other room for pushing,
+    /// same view for placing and pick-place, none for sim-push).
+    pub human_domains: Option<Vec<DataDomain>>,
+    /// Attempts per demo before a failing episode is reported (default 8).
+    pub max_attempts: u32,
+}
+
+impl Default for SimSourceConfig {
+    fn default() -> Self {
+        SimSourceConfig {
+            scene: SceneKind::Pushing,
+            robot: "pr2".into(),
+            object_set: None,
+            sim: SimConfig::default(),
+            human_domains: None,
+            max_attempts: 8,
+        }
+    }
+}
+
+/// The simulated world as a demo source.
+#[derive(Debug, Clone)]
+pub struct SimSource {
+    config: SimSourceConfig,
+    set: ObjectSet,
+    kind: RobotDemoKind,
+}
+
+fn to_sim_split(split: DataSplit) -> Split {
+    match split {
+        DataSplit::Train => Split::Train,
+        DataSplit::Validation => Split::Validation,
+        DataSplit::HeldOut => Split::Test,
+    }
+}
+
+fn mix(seed: u64, salt: u64) -> u64 {
+    // splitmix64 of the pair: cheap, deterministic and well spread.
+    let mut z = seed ^ salt.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+impl SimSource {
+    /// Checks the settings and builds the source.
+    pub fn new(config: SimSourceConfig) -> crate::Result<Self> {
+        config.sim.validate()?;
+        let kind = match config.robot.as_str() {
+            "pr2" => RobotDemoKind::Teleoperated,
+            "sawyer" => RobotDemoKind::Kinesthetic,
+            other => {
+                return Err(SimError::UnknownName {
+                    kind: "robot",
+                    name: other.into(),
+                    expected: "pr2, sawyer".into(),
+                })
+            }
+        };
+        if config.scene == SceneKind::SimPush && kind == RobotDemoKind::Kinesthetic {
+            return Err(SimError::Unsupported(
+                "sim-push demos are teleoperated (use robot pr2)".into(),
+            ));
+        }
+        if config.max_attempts == 0 {
+            return Err(SimError::InvalidConfig("max_attempts must be at least 1".into()));
+        }
+        let set = config.object_set.unwrap_or(
+            match (config.scene, kind) {
+                (SceneKind::Placing, RobotDemoKind::Kinesthetic) => ObjectSet::SawyerPlacing,
+                (s, _) => s.default_object_set(),
+            },
+        );
+        Ok(SimSource { config, set, kind })
+    }
+
+    /// Its settings.
+    pub fn config(&self) -> &SimSourceConfig {
+        &self.config
+    }
+
+    /// Every task of a split, one per target id, in library order.
+    pub fn task_specs(&self, split: Split) -> crate::Result<Vec<TaskSpec>> {
+        let scene = self.config.scene;
+        let ids = self.set.ids(split);
+        let need = match scene {
+            SceneKind::Pushing | SceneKind::SimPush => 2,
+            SceneKind::Placing | SceneKind::PickPlace => 3,
+        };
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        if ids.len() < need {
+            return Err(SimError::Unsupported(format!(
+                "{:?} split {:?} has {} ids; {} needs {need}",
+                self.set,
+                split,
+                ids.len(),
+                scene.name()
+            )));
+        }
+        let textures = if scene == SceneKind::SimPush {
+            sim_push_texture_ids(split)
+        } else {
+            Vec::new()
+        };
+        Ok(ids
+            .iter()
+            .map(|&target| {
+                let mut rng = ChaCha8Rng::seed_from_u64(mix(u64::from(target), 0x7a5c));
+                let mut distractors = Vec::new();
+                while distractors.len() + 1 < need {
+                    let id = ids[rng.random_range(0..ids.len())];
+                    if id != target && !distractors.contains(&id) {
+                        distractors.push(id);
+                    }
+                }
+                let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
+                    .then(|| ids[rng.random_range(0..ids.len())]);
+                let textures = if textures.is_empty() {
+                    Vec::new()
+                } else {
+                    (0..2)
+                        .map(|_| textures[rng.random_range(0..textures.len())])
+                        .collect()
+                };
+                TaskSpec {
+                    scene,
+                    object_set: self.set,
+                    target,
+                    distractors,
+                    item,
+                    textures,
+                }
+            })
+            .collect())
+    }
+
+    /// The task spec behind a dataset task id.
+    pub fn find_task(&self, id: &str) -> crate::Result<TaskSpec> {
+        for split in Split::ALL {
+            if let Some(t) = self.task_specs(split)?.into_iter().find(|t| t.id() == id) {
+                return Ok(t);
+            }
+        }
+        Err(SimError::UnknownName {
+            kind: "task",
+            name: id.into(),
+            expected: format!("a {} task of object set {:?}", self.config.scene.name(), self.set),
+        })
+    }
+
+    /// The split a task spec's target belongs to.
+    fn split_of(&self, task: &TaskSpec) -> Split {
+        self.set.split_of(task.target).unwrap_or(Split::Train)
+    }
+
+    /// The sim domain of a human demo: background chosen from the seed (see the module docs).
+    pub fn sim_domain(&self, domain: DataDomain, split: Split, seed: u64) -> Domain {
+        match domain {
+            DataDomain::Robot => Domain::Robot,
+            DataDomain::HumanSameView => Domain::HumanSameView,
+            DataDomain::HumanOtherRoom => Domain::HumanOtherRoom {
+                background: if split == Split::Test {
+                    NOVEL_BACKGROUNDS[(seed % NOVEL_BACKGROUNDS.len() as u64) as usize]
+                } else {
+                    TRAIN_BACKGROUNDS[(seed % TRAIN_BACKGROUNDS.len() as u64) as usize]
+                },
+            },
+        }
+    }
+
+    /// Records one demo of `task`: a robot demo by the scripted expert or a human demo by a
+    /// demonstrator of the task's split, re-recorded from the next attempt seed while the
+    /// episode fails (see the module docs).
+    pub fn record_spec(
+        &self,
+        task: &TaskSpec,
+        domain: DataDomain,
+        demo_index: u32,
+        seed: u64,
+    ) -> crate::Result<Demo> {
+        let split = self.split_of(task);
+        let robot = self.config.robot.as_str();
+        let mut last = None;
+        for attempt in 0..self.config.max_attempts {
+            let s = if attempt == 0 { seed } else { mix(seed, u64::from(attempt)) };
+            let (mut demo, outcome) = match domain {
+                DataDomain::Robot => {
+                    let (d, o) = record_robot_demo(task, robot, self.kind, &self.config.sim, s)?;
+                    (Demo::Robot(d), o)
+                }
+                human => {
+                    let pool = demonstrator_pool(split);
+                    let who = pool[((demo_index + task.target) as usize) % pool.len()];
+                    let sim_domain = self.sim_domain(human, split, seed);
+                    let (d, o) =
+                        record_human_demo(task, sim_domain, who, robot, &self.config.sim, s)?;
+                    (Demo::Human(d), o)
+                }
+            };
+            if outcome.success() {
+                match &mut demo {
+                    Demo::Robot(d) => d.meta.seed = seed,
+                    Demo::Human(d) => d.meta.seed = seed,
+                }
+                return Ok(demo);
+            }
+            last = Some(outcome);
+        }
+        Err(SimError::Unsupported(format!(
+            "{} {} demo #{demo_index} failed in all {} attempts (last outcome: {:?})",
+            task.id(),
+            domain,
+            self.config.max_attempts,
+            last.map(|o| o.kind)
+        )))
+    }
+}
+
+impl DemoSource for SimSource {
+    fn scene(&self) -> &str {
+        self.config.scene.name()
+    }
+
+    fn robot(&self) -> &str {
+        &self.config.robot
+    }
+
+    fn generator(&self) -> String {
+        concat!("daml-sim ", env!("CARGO_PKG_VERSION")).into()
+    }
+
+    fn tasks(&self, split: DataSplit) -> daml_data::Result<Vec<TaskInfo>> {
+        let specs = self
+            .task_specs(to_sim_split(split))
+            .map_err(|e| DataError::Config(e.to_string()))?;
+        Ok(specs
+            .iter()
+            .map(|t| TaskInfo {
+                id: t.id(),
+                scene: self.config.scene.name().into(),
+                objects: t.object_ids(),
+            })
+            .collect())
+    }
+
+    fn default_human_domains(&self) -> Vec<DataDomain> {
+        if let Some(d) = &self.config.human_domains {
+            return d.clone();
+        }
+        match self.config.scene {
+            SceneKind::Pushing => vec![DataDomain::HumanSameView, DataDomain::HumanOtherRoom],
+            SceneKind::SimPush => Vec::new(),
+            _ => vec![DataDomain::HumanSameView],
+        }
+    }
+
+    fn record(
+        &self,
+        task: &TaskInfo,
+        domain: DataDomain,
+        demo_index: u32,
+        seed: u64,
+    ) -> daml_data::Result<Demo> {
+        let err = |reason: String| DataError::Source {
+            source_name: self.config.scene.name().into(),
+            task: task.id.clone(),
+            domain: domain.to_string(),
+            index: demo_index,
+            reason,
+        };
+        let spec = self.find_task(&task.id).map_err(|e| err(e.to_string()))?;
+        self.record_spec(&spec, domain, demo_index, seed)
+            .map_err(|e| err(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daml_data::{generate, Dataset, DatasetOptions, GenerateConfig, TaskLimits};
+
+    #[test]
+    fn tasks_stay_inside_their_split_and_are_unique() {
+        for scene in SceneKind::ALL {
+            let src = SimSource::new(SimSourceConfig {
+                scene,
+                ..Default::default()
+            })
+            .unwrap();
+            let mut ids = std::collections::BTreeSet::new();
+            for split in Split::ALL {
+                for t in src.task_specs(split).unwrap() {
+                    for id in t.object_ids() {
+                        assert_eq!(src.set.split_of(id), Some(split), "{}", t.id());
+                    }
+                    assert!(!t.distractors.contains(&t.target));
+                    assert!(ids.insert(t.id()), "duplicate task {}", t.id());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn generates_a_small_pushing_dataset_deterministically() {
+        let mut sim = SimConfig::default();
+        sim.resolution = daml_render::Resolution {
+            width: 24,
+            height: 24,
+        };
+        let src = SimSource::new(SimSourceConfig {
+            sim,
+            ..Default::default()
+        })
+        .unwrap();
+        let config = GenerateConfig {
+            demos_per_task: 1,
+            tasks: TaskLimits {
+                train: Some(2),
+                validation: Some(1),
+                held_out: Some(1),
+            },
+            progress: false,
+            ..Default::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let report = generate(&src, &config, dir.path()).unwrap();
+        assert!(report.failures.is_empty(), "{:?}", report.failures);
+        // 4 tasks x (robot + 2 human domains) x 1 demo.
+        assert_eq!(report.written, 12);
+        let ds = Dataset::open(dir.path(), &DatasetOptions::default()).unwrap();
+        assert_eq!(ds.tasks().len(), 4);
+        let first = ds.demo(0).unwrap();
+        assert_eq!(first.header.width, 24);
+        assert_eq!(first.header.frames, 60);
+        // Same settings, same bytes.
+        let dir2 = tempfile::tempdir().unwrap();
+        generate(&src, &config, dir2.path()).unwrap();
+        let a = std::fs::read(dir.path().join("manifest.json")).unwrap();
+        let b = std::fs::read(dir2.path().join("manifest.json")).unwrap();
+        let (ma, mb): (serde_json::Value, serde_json::Value) =
+            (serde_json::from_slice(&a).unwrap(), serde_json::from_slice(&b).unwrap());
+        assert_eq!(ma["demos"], mb["demos"], "demo hashes differ between runs");
+    }
+}
