@@ -2,10 +2,12 @@
 //!
 //! Subcommands: `bench` (meta-training speed against the JAX reference), `sim` (render
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
-//! datasets). Table subcommands arrive with their experiment crates.
+//! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
+//! evaluation) and `table1` (Table 1 of the paper, from data generation to the table).
 
 mod bench_cmd;
 mod data_cmd;
+mod run_cmd;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +31,14 @@ enum Command {
     Data(data_cmd::DataArgs),
     /// The simulated world: render frames, measure the scripted experts.
     Sim(sim_cmd::SimArgs),
+    /// Meta-train a learner on a dataset (checkpoints, resume, metrics, learning curve).
+    Train(run_cmd::TrainArgs),
+    /// Evaluate a run on held-out objects with one human demo each, in closed loop.
+    Eval(run_cmd::EvalArgs),
+    /// Export a run's policy and loss parameters to safetensors.
+    Export(run_cmd::ExportArgs),
+    /// Table 1: placing, pushing, pick-and-place from human demos (data, training, evaluation).
+    Table1(run_cmd::Table1Args),
 }
 
 fn main() {
@@ -37,6 +47,10 @@ fn main() {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Data(args) => data_cmd::run(args),
         Command::Sim(args) => sim_cmd::run(args),
+        Command::Train(args) => run_cmd::run_train(args),
+        Command::Eval(args) => run_cmd::run_eval(args),
+        Command::Export(args) => run_cmd::run_export(args),
+        Command::Table1(args) => run_cmd::run_table1(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -6,9 +6,9 @@ use burn_autodiff::Autodiff;
 use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor, TensorData};
 use daml_core::{
     Action, AdaptationLoss, AdaptedPolicy, CoreError, HumanDemo, LossInput, MetaBatch, MetaLearner,
-    MetaStepStats, Observations, ParamSet, ParamSpec, ParamValues, Policy, Targets,
+    MetaStepStats, Observations, ParamSet, ParamSpec, ParamValues, Policy, Registry, Targets,
 };
-use daml_losses::{builtin_losses, LossSpec, NestedLoss};
+use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
 use serde::{Deserialize, Serialize};
 
@@ -277,10 +277,19 @@ type Outer<B> = Autodiff<Autodiff<B>>;
 impl<B: daml_nn::PatchBackend> Daml<B, ConvPolicy> {
     /// Builds DAML with the paper's [`ConvPolicy`] and a loss from the built-in registry.
     pub fn new(config: DamlConfig, device: &B::Device) -> Result<Self, LearnerError> {
+        Self::new_with_losses(config, &builtin_losses::<B>(), device)
+    }
+
+    /// Builds DAML with the paper's [`ConvPolicy`] and a loss from `losses` (the built-in
+    /// registry plus, for example, a user's own losses registered under new names).
+    pub fn new_with_losses(
+        config: DamlConfig,
+        losses: &Registry<LossConstructor<B>>,
+        device: &B::Device,
+    ) -> Result<Self, LearnerError> {
         config.validate()?;
         let policy = ConvPolicy::new(config.policy.clone())?;
-        let registry = builtin_losses::<B>();
-        let ctor = registry.get(&config.loss.name)?;
+        let ctor = losses.get(&config.loss.name)?;
         let loss = ctor(&LossSpec {
             feature_dim: config.policy.feature_dim(),
             hidden_dim: config.policy.hidden_dim(),
@@ -292,7 +301,16 @@ impl<B: daml_nn::PatchBackend> Daml<B, ConvPolicy> {
 
     /// Restores a learner from a checkpointed state.
     pub fn from_state(state: &DamlState, device: &B::Device) -> Result<Self, LearnerError> {
-        let mut learner = Self::new(state.config.clone(), device)?;
+        Self::from_state_with_losses(state, &builtin_losses::<B>(), device)
+    }
+
+    /// Restores a learner whose loss comes from `losses`.
+    pub fn from_state_with_losses(
+        state: &DamlState,
+        losses: &Registry<LossConstructor<B>>,
+        device: &B::Device,
+    ) -> Result<Self, LearnerError> {
+        let mut learner = Self::new_with_losses(state.config.clone(), losses, device)?;
         learner.load_state(state)?;
         Ok(learner)
     }

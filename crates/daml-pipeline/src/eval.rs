@@ -1,0 +1,344 @@
+//! Closed-loop evaluation of a meta-trained run on held-out objects (the paper's protocol).
+//!
+//! For each held-out task (one per novel target object) the evaluation records **one** human
+//! demo by a demonstrator of the evaluation pool (never seen in meta-training), adapts the
+//! selected model to it once (Algorithm 2), and runs `trials` closed-loop rollouts of the
+//! adapted policy at the scene's control rate from different initial object placements. Each
+//! episode is judged by the scene's success criterion; a failure is either a *misidentified
+//! task* (the gripper went for or moved a distractor) or a *control failure* (right object,
+//! task not done).
+//!
+//! The human demo is subsampled to the training frame count and, like the policy's
+//! observations, quantised to 8 bits exactly as the dataset stores images; robot states are
+//! normalised with the training-split statistics saved in the checkpoint.
+
+use std::path::{Path, PathBuf};
+
+use daml_core::{Action, AdaptedPolicy, Frames, HumanDemo, MetaLearner, Registry};
+use daml_data::file::{dequantise, quantise};
+use daml_data::{Demo, Domain as DataDomain, Manifest, StateNormalization};
+use daml_learners::Daml;
+use daml_losses::LossConstructor;
+use daml_nn::PatchBackend;
+use daml_render::Resolution;
+use daml_sim::{
+    rollout, ActorSpec, Controller, Domain, Observation, OutcomeCounts, OutcomeKind, SceneKind,
+    SimConfig, SimSource, SimSourceConfig, Split, World,
+};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::io::{read_json, write_json};
+use crate::train::{read_checkpoint, Checkpoint};
+use crate::{PipelineError, Result};
+
+/// Settings of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Rollouts per held-out object (default 3, the paper's).
+    pub trials: u32,
+    /// Held-out tasks to evaluate (default `None`: all, i.e. 12 pushing, 15 placing, 15
+    /// pick-and-place objects).
+    pub max_tasks: Option<usize>,
+    /// Domain of the conditioning human demo (default human-same-view, Table 1).
+    pub domain: DataDomain,
+    /// Which checkpoint: `best` (model selection by validation loss, default) or `last`.
+    pub checkpoint: String,
+    /// Rollout GIFs to write (default 4), side by side with the human demo.
+    pub gifs: usize,
+    /// Seed of the human demos and initial placements (default 1000, distinct from the
+    /// training data seeds).
+    pub seed: u64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            trials: 3,
+            max_tasks: None,
+            domain: DataDomain::HumanSameView,
+            checkpoint: "best".into(),
+            gifs: 4,
+            seed: 1000,
+        }
+    }
+}
+
+/// One evaluated episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Held-out task id.
+    pub task_id: String,
+    /// Trial number (0-based).
+    pub trial: u32,
+    /// Seed of the episode's initial state.
+    pub seed: u64,
+    /// Demonstrator of the conditioning human demo.
+    pub demonstrator: String,
+    /// `success`, `misidentified-task` or `control-failure`.
+    pub outcome: String,
+    /// What the success check measured.
+    pub reason: String,
+    /// Control steps run.
+    pub steps: usize,
+    /// GIF of the episode beside the human demo, when one was written.
+    pub gif: Option<String>,
+}
+
+/// The result of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalSummary {
+    /// Scene.
+    pub scene: String,
+    /// Robot.
+    pub robot: String,
+    /// Run directory.
+    pub run_dir: PathBuf,
+    /// Checkpoint evaluated (`best` or `last`) and its iteration.
+    pub checkpoint: String,
+    /// Iterations of meta-training of the evaluated model.
+    pub iteration: u64,
+    /// The settings.
+    pub config: EvalConfig,
+    /// Held-out tasks evaluated.
+    pub tasks: usize,
+    /// Outcome counts over all episodes.
+    pub counts: OutcomeCounts,
+    /// Success rate in [0, 1].
+    pub success_rate: f64,
+}
+
+/// The adapted policy as a controller: normalises states, quantises images like the dataset.
+struct NormalisedController<P> {
+    policy: P,
+    normalization: Option<StateNormalization>,
+}
+
+fn quantised(v: &[f32]) -> Vec<f32> {
+    v.iter().map(|x| dequantise(quantise(*x))).collect()
+}
+
+impl<P: AdaptedPolicy> Controller for NormalisedController<P> {
+    fn act(&mut self, obs: &Observation) -> daml_sim::Result<Action> {
+        let mut state = obs.state.clone();
+        if let Some(n) = &self.normalization {
+            for (k, v) in state.iter_mut().enumerate() {
+                if let (Some(m), Some(s)) = (n.mean.get(k), n.std.get(k)) {
+                    *v = (*v - m) / s;
+                }
+            }
+        }
+        let rgb = quantised(&obs.rgb);
+        Ok(self.policy.act(&rgb, obs.depth.as_deref(), &state)?)
+    }
+}
+
+/// `t` evenly spaced frames of a demo, quantised like stored images.
+fn subsample(demo: &HumanDemo, t: usize) -> Result<HumanDemo> {
+    let len = demo.frames.t;
+    let idx: Vec<usize> = if t <= 1 || len <= 1 {
+        vec![0; t.max(1)]
+    } else {
+        (0..t)
+            .map(|i| ((i as f64) * (len - 1) as f64 / (t - 1) as f64).round() as usize)
+            .collect()
+    };
+    let pick = |f: &Frames, q: bool| -> Result<Frames> {
+        let n = f.channels * f.height * f.width;
+        let mut data = Vec::with_capacity(idx.len() * n);
+        for &i in &idx {
+            let s = &f.data[i * n..(i + 1) * n];
+            if q {
+                data.extend(quantised(s));
+            } else {
+                data.extend_from_slice(s);
+            }
+        }
+        Ok(Frames::new(idx.len(), f.channels, f.height, f.width, data)?)
+    };
+    Ok(HumanDemo {
+        frames: pick(&demo.frames, true)?,
+        depth: demo.depth.as_ref().map(|d| pick(d, false)).transpose()?,
+        meta: demo.meta.clone(),
+    })
+}
+
+fn episode_seed(base: u64, task: usize, trial: u64) -> u64 {
+    let mut z = base ^ (task as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ trial.wrapping_mul(0xd1b5_4a32_d192_ed03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+#[derive(Deserialize)]
+struct RunInfoView {
+    data_dir: PathBuf,
+}
+
+/// Evaluates the run in `run_dir` on the held-out objects of its scene and writes
+/// `summary.json`, `episodes.json` and GIFs into `out_dir` (default `RUN_DIR/eval`).
+pub fn evaluate<B: PatchBackend>(
+    run_dir: &Path,
+    config: &EvalConfig,
+    out_dir: Option<&Path>,
+    progress: bool,
+    losses: &Registry<LossConstructor<B>>,
+    device: &B::Device,
+) -> Result<EvalSummary> {
+    if config.trials == 0 {
+        return Err(PipelineError::Config("trials must be at least 1".into()));
+    }
+    if !config.domain.is_human() {
+        return Err(PipelineError::Config(
+            "the conditioning demo must come from a human domain".into(),
+        ));
+    }
+    let ckpt_path = match config.checkpoint.as_str() {
+        "best" => run_dir.join("best.json"),
+        "last" => run_dir.join("checkpoint.json"),
+        other => {
+            return Err(PipelineError::Config(format!(
+                "checkpoint '{other}': expected best or last"
+            )))
+        }
+    };
+    let ckpt: Checkpoint = read_checkpoint(&ckpt_path)?;
+    let info: RunInfoView = read_json(&run_dir.join("config.json"))?;
+    let manifest = Manifest::read(&info.data_dir)?;
+    let scene = SceneKind::parse(&manifest.scene)?;
+    let policy = &ckpt.learner.config.policy;
+    let frames = ckpt.config.sampler.frames;
+    let sim = SimConfig {
+        resolution: Resolution {
+            width: policy.image_width,
+            height: policy.image_height,
+        },
+        ..SimConfig::default()
+    };
+    let source = SimSource::new(SimSourceConfig {
+        scene,
+        robot: manifest.robot.clone(),
+        sim,
+        ..Default::default()
+    })?;
+    let mut tasks = source.task_specs(Split::Test)?;
+    if let Some(n) = config.max_tasks {
+        tasks.truncate(n);
+    }
+    if tasks.is_empty() {
+        return Err(PipelineError::Config(format!(
+            "scene {} has no held-out objects",
+            scene.name()
+        )));
+    }
+    let learner = Daml::<B>::from_state_with_losses(&ckpt.learner, losses, device)?;
+    let out = out_dir.map_or_else(|| run_dir.join("eval"), Path::to_path_buf);
+    std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
+        path: out.clone(),
+        source,
+    })?;
+
+    let total = tasks.len() as u64 * u64::from(config.trials);
+    let bar = if progress {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden())
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{elapsed_precise} [{wide_bar}] {pos}/{len} episodes, ETA {eta} {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    let mut counts = OutcomeCounts::default();
+    let mut episodes = Vec::new();
+    let mut gifs_left = config.gifs;
+    for (ti, task) in tasks.iter().enumerate() {
+        let demo_seed = episode_seed(config.seed, ti, u64::MAX);
+        let human = match source.record_spec(task, config.domain, ti as u32, demo_seed)? {
+            Demo::Human(h) => h,
+            Demo::Robot(_) => {
+                return Err(PipelineError::Config("expected a human demo".into()));
+            }
+        };
+        let adapted = learner.adapt(&subsample(&human, frames)?)?;
+        let mut controller = NormalisedController {
+            policy: adapted,
+            normalization: ckpt.normalization.clone(),
+        };
+        for trial in 0..config.trials {
+            let seed = episode_seed(config.seed, ti, u64::from(trial));
+            let mut world = World::new(
+                task,
+                Domain::Robot,
+                ActorSpec::Robot {
+                    name: manifest.robot.clone(),
+                    arm: None,
+                },
+                &source.config().sim,
+                seed,
+            )?;
+            let keep = gifs_left > 0;
+            let r = rollout(&mut world, &mut controller, keep)?;
+            counts.add(&r.outcome);
+            let gif = match &r.frames {
+                Some(f) => {
+                    gifs_left -= 1;
+                    let name = format!("rollout-{}-trial{trial}.gif", task.id());
+                    daml_report::write_side_by_side_gif(
+                        &out.join(&name),
+                        &[
+                            daml_report::GifPanel {
+                                label: "human demo".into(),
+                                frames: &human.frames,
+                            },
+                            daml_report::GifPanel {
+                                label: "robot rollout".into(),
+                                frames: f,
+                            },
+                        ],
+                        3,
+                        10,
+                    )?;
+                    Some(name)
+                }
+                None => None,
+            };
+            episodes.push(EpisodeResult {
+                task_id: task.id(),
+                trial,
+                seed,
+                demonstrator: human.meta.demonstrator.clone(),
+                outcome: match r.outcome.kind {
+                    OutcomeKind::Success => "success",
+                    OutcomeKind::MisidentifiedTask => "misidentified-task",
+                    OutcomeKind::ControlFailure => "control-failure",
+                }
+                .into(),
+                reason: r.outcome.reason.clone(),
+                steps: r.steps,
+                gif,
+            });
+            bar.inc(1);
+            bar.set_message(format!(
+                "{}/{} successes",
+                counts.success, counts.episodes
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    let summary = EvalSummary {
+        scene: scene.name().into(),
+        robot: manifest.robot.clone(),
+        run_dir: run_dir.to_path_buf(),
+        checkpoint: config.checkpoint.clone(),
+        iteration: ckpt.iteration,
+        config: config.clone(),
+        tasks: tasks.len(),
+        counts,
+        success_rate: counts.success_rate(),
+    };
+    write_json(&out.join("episodes.json"), &episodes)?;
+    write_json(&out.join("summary.json"), &summary)?;
+    Ok(summary)
+}

@@ -1,0 +1,29 @@
+//! Small file helpers: atomic JSON writes and reads that name the file on error.
+
+use std::path::Path;
+
+use serde::{de::DeserializeOwned, Serialize};
+
+use crate::{PipelineError, Result};
+
+/// Writes `value` as pretty JSON to `path` atomically (temporary file + rename).
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let bytes = serde_json::to_vec_pretty(value).map_err(|e| PipelineError::BadFile {
+        path: path.to_path_buf(),
+        reason: format!("cannot serialise: {e}"),
+    })?;
+    daml_data::hash::write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// Reads JSON from `path`; errors name the file.
+pub(crate) fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = std::fs::read(path).map_err(|source| PipelineError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| PipelineError::BadFile {
+        path: path.to_path_buf(),
+        reason: format!("not a valid file of this kind: {e}"),
+    })
+}

@@ -1,0 +1,37 @@
+//! The DAML pipeline: meta-training runs and their evaluation on held-out objects.
+//!
+//! * [`train`]: meta-trains a learner on a dataset directory into a run directory, with a
+//!   progress bar, metrics (`metrics.jsonl`), periodic validation, atomic checkpoints,
+//!   exact resume, model selection by validation loss, a learning-curve PNG, a NaN/inf stop
+//!   that keeps the last good checkpoint, and a safetensors export of the selected policy.
+//! * [`evaluate`]: for each held-out object, one human demo by a demonstrator never seen in
+//!   training, one adaptation (Algorithm 2), then closed-loop rollouts in the simulator;
+//!   success rate with failures split into misidentified task and control failure,
+//!   per-episode JSON and side-by-side GIFs of the human demo and the rollouts.
+//!
+//! Run directory layout (every file is written atomically):
+//!
+//! | file | contents |
+//! |---|---|
+//! | `config.json` | the resolved [`TrainConfig`] (seed included) and the dataset it used |
+//! | `metrics.jsonl` | one JSON object per logged iteration (train) and per validation |
+//! | `checkpoint.json` | the latest [`Checkpoint`]: learner state, optimiser, normalisation |
+//! | `best.json` | the checkpoint with the lowest validation loss (model selection) |
+//! | `learning_curve.png` | training and validation meta-loss |
+//! | `policy.safetensors` | the selected policy's theta (`conv.0.weight`, ...) and psi (`loss.*`) |
+//! | `eval/` | `summary.json`, `episodes.json`, `*.gif` from [`evaluate`] |
+
+mod error;
+pub mod eval;
+mod io;
+pub mod train;
+
+pub use error::{PipelineError, Result};
+pub use eval::{evaluate, EpisodeResult, EvalConfig, EvalSummary};
+pub use train::{
+    export_safetensors, fit_policy_to_dataset, read_checkpoint, train, Checkpoint, MetricRecord,
+    TrainConfig, TrainReport,
+};
+
+/// The CPU backend every pipeline run uses (DAML wraps it in two autodiff layers).
+pub type CpuBackend = burn_ndarray::NdArray<f32>;

@@ -1,0 +1,799 @@
+//! Meta-training runs: [`train`] and its files (see the crate docs for the layout).
+//!
+//! * **Determinism**: batch `i` of a run is `sampler.sample(Train, i)`, a pure function of the
+//!   seed and `i`, and the learner state (parameters, Adam moments, step) is checkpointed in
+//!   full, so a run resumed from its checkpoint produces the same parameters as one that was
+//!   never interrupted.
+//! * **Model selection**: every `val_every` iterations the mean meta-loss over `val_batches`
+//!   fixed validation batches (objects of the validation split, no augmentation) is measured;
+//!   the lowest one is kept in `best.json` and exported, as in the paper's appendix.
+//! * **Non-finite losses**: a meta-gradient whose losses or gradient norm are NaN or infinite
+//!   is never applied; the run stops with [`PipelineError::NonFinite`] and the files on disk
+//!   are the last good checkpoint.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use daml_core::burn_tensor::ElementConversion;
+use daml_core::{MetaLearner, MetaStepStats, ParamSpec, ParamValues, Registry};
+use daml_data::{
+    Dataset, DatasetOptions, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
+};
+use daml_learners::{Daml, DamlConfig, DamlState};
+use daml_losses::LossConstructor;
+use daml_nn::{AuxPose, PatchBackend, PolicyConfig};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::io::{read_json, write_json};
+use crate::{PipelineError, Result};
+
+/// Settings of a meta-training run. Every field has a default, so a config names only what it
+/// changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Learner (default `daml`; the DA-LSTM and contextual learners are not implemented yet).
+    pub learner: String,
+    /// DAML settings: policy, adaptation loss, inner steps and step size, optimiser.
+    pub daml: DamlConfig,
+    /// Meta-batch sampling (tasks per batch, frames per demo, augmentation, normalisation).
+    pub sampler: SamplerConfig,
+    /// Meta-training iterations (default 1000; the paper: 50k-75k).
+    pub iterations: u64,
+    /// Validate every this many iterations (default 100).
+    pub val_every: u64,
+    /// Validation batches per validation (default 4; fixed batches, so losses are comparable).
+    pub val_batches: u64,
+    /// Write a checkpoint every this many iterations (default 100; also at the end).
+    pub checkpoint_every: u64,
+    /// Set the image size, depth, state, action and gripper dimensions of the policy from the
+    /// dataset (default true).
+    pub fit_policy_to_data: bool,
+    /// Seed of the run (default 0): it replaces `daml.seed` and `sampler.seed`.
+    pub seed: u64,
+    /// How the dataset is read (cache in memory when it fits; hash verification).
+    pub dataset: DatasetOptions,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            learner: "daml".into(),
+            daml: DamlConfig::default(),
+            sampler: SamplerConfig::default(),
+            iterations: 1000,
+            val_every: 100,
+            val_batches: 4,
+            checkpoint_every: 100,
+            fit_policy_to_data: true,
+            seed: 0,
+            dataset: DatasetOptions::default(),
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks the values; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.learner != "daml" {
+            return Err(PipelineError::Config(format!(
+                "learner '{}' is not implemented (available: daml; da-lstm and contextual come later)",
+                self.learner
+            )));
+        }
+        for (name, v) in [
+            ("iterations", self.iterations),
+            ("val_every", self.val_every),
+            ("checkpoint_every", self.checkpoint_every),
+        ] {
+            if v == 0 {
+                return Err(PipelineError::Config(format!("{name} must be at least 1")));
+            }
+        }
+        self.daml.validate()?;
+        Ok(())
+    }
+
+    /// The config with the run seed written into the learner and the sampler.
+    pub fn seeded(&self) -> TrainConfig {
+        let mut c = self.clone();
+        c.daml.seed = self.seed;
+        c.sampler.seed = self.seed;
+        c
+    }
+}
+
+/// Sets the policy's input and output sizes from the dataset's robot demos.
+pub fn fit_policy_to_dataset(policy: &mut PolicyConfig, dataset: &Dataset) -> Result<()> {
+    let first = dataset
+        .tasks()
+        .iter()
+        .find_map(|t| t.robot.first().copied())
+        .ok_or_else(|| PipelineError::Config("the dataset has no robot demo".into()))?;
+    let demo = dataset.demo(first)?;
+    let h = &demo.header;
+    policy.image_height = h.height;
+    policy.image_width = h.width;
+    policy.depth = h.depth;
+    policy.state_dim = h.state_dim;
+    policy.action_dim = h.action_dim;
+    policy.gripper = h.gripper;
+    if policy.aux_poses.contains(&AuxPose::Contact) && h.contact_pose.is_none() {
+        return Err(PipelineError::Config(format!(
+            "the policy predicts a contact pose but the {} demos have none (remove 'contact' from aux_poses)",
+            h.meta.scene
+        )));
+    }
+    policy.validate()?;
+    Ok(())
+}
+
+/// The selected model so far.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BestModel {
+    /// Iterations done when it was validated.
+    pub iteration: u64,
+    /// Its mean validation meta-loss.
+    pub val_loss: f64,
+}
+
+/// Everything needed to resume a run or use its model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checkpoint {
+    /// Meta-training iterations done.
+    pub iteration: u64,
+    /// The run's resolved config.
+    pub config: TrainConfig,
+    /// Learner state: policy and loss parameters, inner step size, Adam moments, step.
+    pub learner: DamlState,
+    /// Robot-state statistics of the training split (apply them to observations at test time).
+    pub normalization: Option<StateNormalization>,
+    /// The best validated model so far.
+    pub best: Option<BestModel>,
+}
+
+/// Reads a checkpoint file (`checkpoint.json` or `best.json`).
+pub fn read_checkpoint(path: &Path) -> Result<Checkpoint> {
+    read_json(path)
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricRecord {
+    /// Iterations done.
+    pub iteration: u64,
+    /// `train` (the batch just applied) or `validation` (mean over the validation batches).
+    pub split: String,
+    /// Meta-objective (behavioural cloning plus auxiliary loss after adaptation).
+    pub meta_loss: f64,
+    /// Behavioural-cloning part of the meta-objective.
+    pub bc_loss: f64,
+    /// Auxiliary pose loss part.
+    pub aux_loss: f64,
+    /// Adaptation loss before the inner step.
+    pub inner_loss: f64,
+    /// Norm of the meta-gradient (train records).
+    pub grad_norm: Option<f64>,
+    /// Seconds since this process started the run.
+    pub elapsed_s: f64,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// Iterations done in total.
+    pub iterations: u64,
+    /// Iterations this call ran (0 when the run was already complete).
+    pub iterations_run: u64,
+    /// Training meta-loss of the last iteration run by this call.
+    pub last_train_loss: Option<f64>,
+    /// The selected model.
+    pub best: Option<BestModel>,
+    /// Iterations per second of this call.
+    pub iterations_per_second: f64,
+}
+
+/// Options of one call of [`train`] that do not change the result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrainOptions {
+    /// Continue from `checkpoint.json` when the run directory has one.
+    pub resume: bool,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunInfo {
+    config: TrainConfig,
+    data_dir: PathBuf,
+    data_manifest_sha256: String,
+}
+
+fn file_sha256(path: &Path) -> Result<String> {
+    Ok(daml_data::hash::sha256_file(path)?.0)
+}
+
+fn check_finite(iteration: u64, stats: &MetaStepStats, grad_norm: f64, ckpt: &Path) -> Result<()> {
+    for (what, v) in [
+        ("meta-loss", stats.meta_loss),
+        ("behaviour-cloning loss", stats.bc_loss),
+        ("adaptation loss", stats.inner_loss),
+        ("auxiliary loss", stats.aux_loss),
+        ("meta-gradient norm", grad_norm),
+    ] {
+        if !v.is_finite() {
+            return Err(PipelineError::NonFinite {
+                iteration,
+                what: what.into(),
+                value: v,
+                checkpoint: if ckpt.exists() {
+                    ckpt.display().to_string()
+                } else {
+                    "none: no checkpoint was written yet".into()
+                },
+            });
+        }
+    }
+    Ok(())
+}
+
+fn read_metrics(path: &Path) -> Result<Vec<MetricRecord>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| PipelineError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<MetricRecord>(line) {
+            Ok(r) => out.push(r),
+            // A line cut short by a kill is dropped; anything else is an error.
+            Err(_) if i + 1 == text.lines().count() => break,
+            Err(e) => {
+                return Err(PipelineError::BadFile {
+                    path: path.to_path_buf(),
+                    reason: format!("line {}: {e}", i + 1),
+                })
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn write_metrics(path: &Path, records: &[MetricRecord]) -> Result<()> {
+    let mut bytes = Vec::new();
+    for r in records {
+        serde_json::to_writer(&mut bytes, r).map_err(|e| PipelineError::BadFile {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        bytes.push(b'\n');
+    }
+    daml_data::hash::write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+struct MetricsLog {
+    path: PathBuf,
+    file: std::fs::File,
+    records: Vec<MetricRecord>,
+}
+
+impl MetricsLog {
+    /// Opens the log keeping the records up to `keep_until` (`None`: a fresh run, none).
+    fn open(path: &Path, keep_until: Option<u64>) -> Result<Self> {
+        let mut records = read_metrics(path)?;
+        records.retain(|r| keep_until.is_some_and(|k| r.iteration <= k));
+        write_metrics(path, &records)?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|source| PipelineError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        Ok(MetricsLog {
+            path: path.to_path_buf(),
+            file,
+            records,
+        })
+    }
+
+    fn push(&mut self, r: MetricRecord) -> Result<()> {
+        let mut line = serde_json::to_vec(&r).map_err(|e| PipelineError::BadFile {
+            path: self.path.clone(),
+            reason: e.to_string(),
+        })?;
+        line.push(b'\n');
+        self.file
+            .write_all(&line)
+            .map_err(|source| PipelineError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        self.records.push(r);
+        Ok(())
+    }
+}
+
+fn record(iteration: u64, split: &str, s: &MetaStepStats, grad: Option<f64>, t: f64) -> MetricRecord {
+    MetricRecord {
+        iteration,
+        split: split.into(),
+        meta_loss: s.meta_loss,
+        bc_loss: s.bc_loss,
+        aux_loss: s.aux_loss,
+        inner_loss: s.inner_loss,
+        grad_norm: grad,
+        elapsed_s: t,
+    }
+}
+
+/// Writes the learning-curve PNG of a run from its metrics.
+pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
+    let records = read_metrics(&run_dir.join("metrics.jsonl"))?;
+    let series = |split: &str, name: &str| daml_report::Series {
+        name: name.into(),
+        points: records
+            .iter()
+            .filter(|r| r.split == split)
+            .map(|r| (r.iteration as f64, r.meta_loss))
+            .collect(),
+    };
+    let path = run_dir.join("learning_curve.png");
+    let chart = daml_report::ChartConfig {
+        title: format!(
+            "meta-training: {}",
+            run_dir.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        ),
+        x_label: "iteration".into(),
+        y_label: "meta-loss".into(),
+        ..Default::default()
+    };
+    daml_report::write_line_chart(
+        &path,
+        &chart,
+        &[series("train", "train"), series("validation", "validation")],
+    )?;
+    Ok(path)
+}
+
+/// Exports a checkpoint's policy (theta, under its parameter names such as `conv.0.weight`,
+/// `fc.0.weight`) and adaptation-loss parameters (psi, prefixed `loss.`) to safetensors.
+pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
+    let s = &ckpt.learner;
+    let mut specs: Vec<ParamSpec> = s.theta.specs.clone();
+    specs.extend(s.psi.specs.iter().map(|p| ParamSpec {
+        name: format!("loss.{}", p.name),
+        ..p.clone()
+    }));
+    let mut values = s.theta.values.clone();
+    values.extend(s.psi.values.iter().cloned());
+    let all = ParamValues { specs, values };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map_or_else(|| "policy".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let r = daml_nn::weights::save_safetensors(&all, &tmp).map_err(PipelineError::from).and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|source| PipelineError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    });
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
+}
+
+fn validation_loss<B: PatchBackend>(
+    learner: &Daml<B>,
+    sampler: &MetaBatchSampler,
+    batches: u64,
+) -> Result<MetaStepStats> {
+    let mut sum = MetaStepStats::default();
+    for i in 0..batches {
+        let batch = sampler.sample(Split::Validation, i)?;
+        let s = learner.evaluate(&batch)?;
+        sum.meta_loss += s.meta_loss;
+        sum.bc_loss += s.bc_loss;
+        sum.aux_loss += s.aux_loss;
+        sum.inner_loss += s.inner_loss;
+    }
+    let n = batches as f64;
+    Ok(MetaStepStats {
+        meta_loss: sum.meta_loss / n,
+        bc_loss: sum.bc_loss / n,
+        aux_loss: sum.aux_loss / n,
+        inner_loss: sum.inner_loss / n,
+    })
+}
+
+/// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs),
+/// with adaptation losses from `losses` (for example `daml_losses::builtin_losses()` plus a
+/// user's own).
+pub fn train<B: PatchBackend>(
+    config: &TrainConfig,
+    data_dir: &Path,
+    run_dir: &Path,
+    options: TrainOptions,
+    losses: &Registry<LossConstructor<B>>,
+    device: &B::Device,
+) -> Result<TrainReport> {
+    config.validate()?;
+    let mut config = config.seeded();
+    std::fs::create_dir_all(run_dir).map_err(|source| PipelineError::Io {
+        path: run_dir.to_path_buf(),
+        source,
+    })?;
+    let dataset = Arc::new(Dataset::open(data_dir, &config.dataset)?);
+    if config.fit_policy_to_data {
+        fit_policy_to_dataset(&mut config.daml.policy, &dataset)?;
+    }
+    let info = RunInfo {
+        config: config.clone(),
+        data_dir: data_dir.to_path_buf(),
+        data_manifest_sha256: file_sha256(&daml_data::Manifest::path(data_dir))?,
+    };
+    let ckpt_path = run_dir.join("checkpoint.json");
+    let best_path = run_dir.join("best.json");
+    let info_path = run_dir.join("config.json");
+
+    // Resume or start.
+    let resumed: Option<Checkpoint> = if ckpt_path.exists() {
+        if !options.resume {
+            return Err(PipelineError::Conflict {
+                path: ckpt_path,
+                reason: "a run already exists here; pass --resume to continue it or choose another --out".into(),
+            });
+        }
+        let ckpt = read_checkpoint(&ckpt_path)?;
+        let old: RunInfo = read_json(&info_path)?;
+        let mut a = old.config.clone();
+        a.iterations = config.iterations;
+        if a != config {
+            return Err(PipelineError::Conflict {
+                path: info_path,
+                reason: "the run was started with another config (only `iterations` may change on --resume)".into(),
+            });
+        }
+        if old.data_manifest_sha256 != info.data_manifest_sha256 {
+            return Err(PipelineError::Conflict {
+                path: daml_data::Manifest::path(data_dir),
+                reason: format!(
+                    "the dataset changed since the run in {} started",
+                    run_dir.display()
+                ),
+            });
+        }
+        Some(ckpt)
+    } else {
+        None
+    };
+    write_json(&info_path, &info)?;
+
+    let (mut learner, normalization, start, mut best) = match &resumed {
+        Some(c) => (
+            Daml::<B>::from_state_with_losses(&c.learner, losses, device)?,
+            c.normalization.clone(),
+            c.iteration,
+            c.best,
+        ),
+        None => {
+            let n = if config.sampler.normalize_states {
+                Some(StateNormalization::compute(&dataset, Split::Train)?)
+            } else {
+                None
+            };
+            (
+                Daml::<B>::new_with_losses(config.daml.clone(), losses, device)?,
+                n,
+                0,
+                None,
+            )
+        }
+    };
+    let sampler = MetaBatchSampler::with_normalization(
+        dataset.clone(),
+        config.sampler.clone(),
+        normalization.clone(),
+    )?;
+    let val_tasks = sampler.usable_tasks(Split::Validation).len();
+    let val_sampler = if val_tasks > 0 && config.val_batches > 0 {
+        let mut c = config.sampler.clone();
+        c.tasks_per_batch = c.tasks_per_batch.min(val_tasks);
+        Some(MetaBatchSampler::with_normalization(
+            dataset.clone(),
+            c,
+            normalization.clone(),
+        )?)
+    } else {
+        None
+    };
+    let mut log = MetricsLog::open(&run_dir.join("metrics.jsonl"), resumed.as_ref().map(|_| start))?;
+    let clock = Instant::now();
+    let save = |learner: &Daml<B>, iteration: u64, best: Option<BestModel>, path: &Path| {
+        write_json(
+            path,
+            &Checkpoint {
+                iteration,
+                config: config.clone(),
+                learner: learner.state(),
+                normalization: normalization.clone(),
+                best,
+            },
+        )
+    };
+    if start == 0 {
+        if let Some(vs) = &val_sampler {
+            let v = validation_loss(&learner, vs, config.val_batches)?;
+            log.push(record(0, "validation", &v, None, 0.0))?;
+            best = Some(BestModel {
+                iteration: 0,
+                val_loss: v.meta_loss,
+            });
+            save(&learner, 0, best, &best_path)?;
+        }
+    }
+
+    let todo = config.iterations.saturating_sub(start);
+    let bar = if options.progress {
+        ProgressBar::new(config.iterations)
+    } else {
+        ProgressBar::with_draw_target(Some(config.iterations), ProgressDrawTarget::hidden())
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{elapsed_precise} [{wide_bar}] {pos}/{len} it, {per_sec}, ETA {eta} {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_position(start);
+    bar.reset_eta();
+    let mut last_train = None;
+    let mut last_val = best.map(|b| b.val_loss);
+    let mut batches = sampler.prefetch(Split::Train, start, 2);
+    for it in start..config.iterations {
+        let batch = batches
+            .next()
+            .unwrap_or_else(|| Err(daml_data::DataError::Config("the batch sampler stopped".into())))?;
+        let grads = match learner.meta_gradients(&batch) {
+            Ok(g) => g,
+            Err(daml_core::CoreError::NonFinite { what, value }) => {
+                bar.abandon();
+                let e = check_finite(it + 1, &MetaStepStats::default(), value, &ckpt_path);
+                return Err(match e {
+                    Err(PipelineError::NonFinite { iteration, checkpoint, .. }) => {
+                        PipelineError::NonFinite { iteration, what, value, checkpoint }
+                    }
+                    _ => PipelineError::Core(daml_core::CoreError::NonFinite { what, value }),
+                });
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let grad_norm = grads
+            .theta
+            .iter()
+            .chain(&grads.psi)
+            .chain(&grads.inner_lr)
+            .map(|g| g.clone().powf_scalar(2.0).sum().into_scalar().elem::<f64>())
+            .sum::<f64>()
+            .sqrt();
+        let stats = grads.stats.clone();
+        if let Err(e) = check_finite(it + 1, &stats, grad_norm, &ckpt_path) {
+            bar.abandon();
+            return Err(e);
+        }
+        learner.apply(grads)?;
+        let done = it + 1;
+        log.push(record(done, "train", &stats, Some(grad_norm), clock.elapsed().as_secs_f64()))?;
+        last_train = Some(stats.meta_loss);
+        if done % config.val_every == 0 || done == config.iterations {
+            if let Some(vs) = &val_sampler {
+                let v = validation_loss(&learner, vs, config.val_batches)?;
+                log.push(record(done, "validation", &v, None, clock.elapsed().as_secs_f64()))?;
+                last_val = Some(v.meta_loss);
+                if best.is_none_or(|b| v.meta_loss < b.val_loss) {
+                    best = Some(BestModel {
+                        iteration: done,
+                        val_loss: v.meta_loss,
+                    });
+                    save(&learner, done, best, &best_path)?;
+                }
+            }
+        }
+        if done % config.checkpoint_every == 0 || done == config.iterations {
+            save(&learner, done, best, &ckpt_path)?;
+        }
+        bar.set_position(done);
+        bar.set_message(format!(
+            "loss {:.4}{}",
+            stats.meta_loss,
+            last_val.map_or_else(String::new, |v| format!(", val {v:.4}"))
+        ));
+    }
+    bar.finish_and_clear();
+    drop(batches);
+    if todo == 0 && !ckpt_path.exists() {
+        save(&learner, start, best, &ckpt_path)?;
+    }
+    if val_sampler.is_none() {
+        // No validation split: the selected model is the last one.
+        std::fs::copy(&ckpt_path, &best_path).map_err(|source| PipelineError::Io {
+            path: best_path.clone(),
+            source,
+        })?;
+    }
+    plot_learning_curve(run_dir)?;
+    let selected = read_checkpoint(&best_path)?;
+    export_safetensors(&selected, &run_dir.join("policy.safetensors"))?;
+    let secs = clock.elapsed().as_secs_f64();
+    Ok(TrainReport {
+        run_dir: run_dir.to_path_buf(),
+        iterations: config.iterations.max(start),
+        iterations_run: todo,
+        last_train_loss: last_train,
+        best,
+        iterations_per_second: todo as f64 / secs.max(1e-9),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daml_data::{generate, GenerateConfig, RandomSource, RandomSourceConfig};
+    use daml_nn::ConvLayerConfig;
+
+    type B = crate::CpuBackend;
+
+    fn dataset(dir: &Path) {
+        let source = RandomSource::new(RandomSourceConfig {
+            tasks: [4, 2, 0],
+            height: 16,
+            width: 16,
+            min_frames: 8,
+            max_frames: 10,
+            ..Default::default()
+        })
+        .unwrap();
+        let config = GenerateConfig {
+            demos_per_task: 2,
+            progress: false,
+            ..Default::default()
+        };
+        let r = generate(&source, &config, dir).unwrap();
+        assert!(r.failures.is_empty());
+    }
+
+    fn tiny(iterations: u64) -> TrainConfig {
+        let mut c = TrainConfig {
+            iterations,
+            val_every: 2,
+            val_batches: 1,
+            checkpoint_every: 1,
+            seed: 3,
+            ..Default::default()
+        };
+        c.sampler.tasks_per_batch = 2;
+        c.sampler.frames = 4;
+        c.daml.policy.conv = vec![ConvLayerConfig {
+            filters: 4,
+            kernel: 3,
+            stride: 2,
+        }];
+        c.daml.policy.hidden = vec![8];
+        c.daml.policy.bias_transform_dim = 2;
+        c
+    }
+
+    fn opts(resume: bool) -> TrainOptions {
+        TrainOptions {
+            resume,
+            progress: false,
+        }
+    }
+
+    fn run(c: &TrainConfig, data: &Path, out: &Path, resume: bool) -> Result<TrainReport> {
+        train::<B>(c, data, out, opts(resume), &daml_losses::builtin_losses(), &Default::default())
+    }
+
+    #[test]
+    fn resumed_run_matches_an_uninterrupted_one_and_writes_every_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        dataset(&data);
+        let straight = tmp.path().join("straight");
+        let r = run(&tiny(4), &data, &straight, false).unwrap();
+        assert_eq!(r.iterations_run, 4);
+        for f in [
+            "config.json",
+            "metrics.jsonl",
+            "checkpoint.json",
+            "best.json",
+            "learning_curve.png",
+            "policy.safetensors",
+        ] {
+            assert!(straight.join(f).exists(), "{f} missing");
+        }
+        let split = tmp.path().join("split");
+        run(&tiny(2), &data, &split, false).unwrap();
+        // Without --resume an existing run is never overwritten.
+        let e = run(&tiny(4), &data, &split, false).unwrap_err();
+        assert!(matches!(e, PipelineError::Conflict { .. }), "{e}");
+        let r = run(&tiny(4), &data, &split, true).unwrap();
+        assert_eq!(r.iterations_run, 2);
+        let a = read_checkpoint(&straight.join("checkpoint.json")).unwrap();
+        let b = read_checkpoint(&split.join("checkpoint.json")).unwrap();
+        assert_eq!(a.iteration, 4);
+        assert_eq!(a.learner, b.learner, "resumed parameters differ");
+        assert_eq!(a.best, b.best);
+        let m = |d: &Path| {
+            read_metrics(&d.join("metrics.jsonl"))
+                .unwrap()
+                .into_iter()
+                .map(|r| (r.iteration, r.split, r.meta_loss))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(m(&straight), m(&split));
+        // 4 train records and validations at 0, 2, 4.
+        assert_eq!(m(&straight).len(), 7);
+        // A changed config is refused on resume.
+        let mut other = tiny(6);
+        other.daml.inner_lr = 0.5;
+        let e = run(&other, &data, &split, true).unwrap_err();
+        assert!(matches!(e, PipelineError::Conflict { .. }), "{e}");
+    }
+
+    #[test]
+    fn two_identical_runs_agree() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        dataset(&data);
+        run(&tiny(2), &data, &tmp.path().join("a"), false).unwrap();
+        run(&tiny(2), &data, &tmp.path().join("b"), false).unwrap();
+        let a = read_checkpoint(&tmp.path().join("a/checkpoint.json")).unwrap();
+        let b = read_checkpoint(&tmp.path().join("b/checkpoint.json")).unwrap();
+        let d: f32 = a.learner.theta.values.iter().flatten().zip(b.learner.theta.values.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        assert_eq!(d, 0.0, "max diff {d}");
+    }
+
+    #[test]
+    fn a_diverging_run_stops_and_keeps_the_last_good_checkpoint() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        dataset(&data);
+        let out = tmp.path().join("run");
+        let mut c = tiny(50);
+        c.daml.adam.lr = 1e30;
+        let e = run(&c, &data, &out, false).unwrap_err();
+        let PipelineError::NonFinite { iteration, .. } = e else {
+            panic!("expected a non-finite stop, got {e}");
+        };
+        assert!(iteration > 1 && iteration <= 50);
+        let ckpt = read_checkpoint(&out.join("checkpoint.json")).unwrap();
+        assert_eq!(ckpt.iteration, iteration - 1);
+        assert!(ckpt.learner.theta.values.iter().flatten().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn bad_settings_are_refused_before_training() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut c = tiny(1);
+        c.learner = "da-lstm".into();
+        let e = run(&c, tmp.path(), &tmp.path().join("r"), false).unwrap_err();
+        assert!(e.to_string().contains("da-lstm"), "{e}");
+        let e = run(&tiny(1), &tmp.path().join("missing"), &tmp.path().join("r"), false).unwrap_err();
+        assert!(e.to_string().contains("missing"), "{e}");
+    }
+}

@@ -1,0 +1,714 @@
+//! Table 1 of the DAML paper as an experiment: one-shot success rate of PR2 placing, pushing
+//! and pick-and-place (RGB-D) from one human demo filmed from the robot's view, on held-out
+//! objects and a novel demonstrator.
+//!
+//! A preset (`presets/{smoke,cpu,paper}.toml`, embedded in the crate) says the scenes, the
+//! rows (learners and adaptation losses), the dataset sizes, the meta-training settings and
+//! the evaluation protocol. [`run`] does, for every cell (scene x row):
+//!
+//! 1. generate the scene's dataset (cached in `OUT/data/<scene>-<hash>`; an existing dataset
+//!    is completed, not regenerated),
+//! 2. meta-train (`OUT/runs/<scene>__<row>`; a killed run resumes from its checkpoint),
+//! 3. evaluate on the held-out objects (`OUT/runs/<scene>__<row>/eval`),
+//! 4. record the cell in `OUT/cells/<scene>__<row>.json` with a fingerprint of its settings;
+//!    a finished cell with the same fingerprint is reused, so a killed `table1` run
+//!    continues where it stopped.
+//!
+//! Rows whose learner is not implemented yet (DA-LSTM, contextual) are listed in the table
+//! as such, with the paper's number beside them and no measured value.
+//!
+//! Config resolution: each cell's `data`, `train` and `eval` tables are the preset's base
+//! tables, deep-merged with the scene's `[scene.<name>.*]` overrides and then the row's
+//! `loss`; the result is checked against the pipeline's `deny_unknown_fields` configs before
+//! anything runs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use daml_core::Registry;
+use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
+use daml_losses::LossConstructor;
+use daml_pipeline::train::TrainOptions;
+use daml_pipeline::{evaluate, train, CpuBackend, EvalConfig, EvalSummary, TrainConfig};
+use daml_render::Resolution;
+use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+/// The presets shipped with the crate.
+pub const PRESETS: [(&str, &str); 3] = [
+    ("smoke", include_str!("../presets/smoke.toml")),
+    ("cpu", include_str!("../presets/cpu.toml")),
+    ("paper", include_str!("../presets/paper.toml")),
+];
+
+/// The scenes of Table 1, in the paper's column order.
+pub const SCENES: [&str; 3] = ["placing", "pushing", "pick-place"];
+
+/// The paper's Table 1, in percent: `(row key, [placing, pushing, pick-and-place])`.
+pub const PAPER_TABLE1: [(&str, [f64; 3]); 4] = [
+    ("da-lstm", [33.3, 33.3, 5.6]),
+    ("contextual", [36.1, 16.7, 16.7]),
+    ("daml-linear", [76.7, 27.8, 11.1]),
+    ("daml-temporal", [93.8, 88.9, 80.0]),
+];
+
+/// The paper's number for a row and scene, in percent.
+pub fn paper_number(row_key: &str, scene: &str) -> Option<f64> {
+    let col = SCENES.iter().position(|s| *s == scene)?;
+    PAPER_TABLE1
+        .iter()
+        .find(|(k, _)| *k == row_key)
+        .map(|(_, v)| v[col])
+}
+
+/// Dataset sizes of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DataConfig {
+    /// Image width (default 64).
+    pub width: usize,
+    /// Image height (default 64).
+    pub height: usize,
+    /// Robot demos per task and as many human demos (default 5).
+    pub demos_per_task: u32,
+    /// Training tasks (default `None`: one per training object of the library).
+    pub train_tasks: Option<usize>,
+    /// Validation tasks (default `None`: all).
+    pub validation_tasks: Option<usize>,
+    /// Held-out tasks recorded in the dataset (default `None`: all; evaluation records its
+    /// own human demos, so these are only for inspection).
+    pub held_out_tasks: Option<usize>,
+    /// Human domains (default `[human-same-view]`: Table 1 films humans from the robot's view).
+    pub human_domains: Vec<DataDomain>,
+    /// Base seed of the dataset (default 0).
+    pub seed: u64,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        DataConfig {
+            width: 64,
+            height: 64,
+            demos_per_task: 5,
+            train_tasks: None,
+            validation_tasks: None,
+            held_out_tasks: None,
+            human_domains: vec![DataDomain::HumanSameView],
+            seed: 0,
+        }
+    }
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowConfig {
+    /// Short key (`daml-temporal`, `daml-linear`, `da-lstm`, `contextual`; used in paths and
+    /// to find the paper's number).
+    pub key: String,
+    /// Label printed in the table.
+    pub label: String,
+    /// Learner name (`daml`; `da-lstm` and `contextual` are not implemented yet).
+    pub learner: String,
+    /// Adaptation loss of the DAML rows (any registered loss).
+    #[serde(default)]
+    pub loss: Option<String>,
+}
+
+/// Per-scene overrides, deep-merged into the base tables.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneOverrides {
+    /// Overrides of [`DataConfig`].
+    pub data: toml::Table,
+    /// Overrides of the pipeline's `TrainConfig`.
+    pub train: toml::Table,
+    /// Overrides of the pipeline's `EvalConfig`.
+    pub eval: toml::Table,
+}
+
+/// A Table 1 preset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table1Config {
+    /// Preset name.
+    pub preset: String,
+    /// Seed of every training run (written into each run's config and the results).
+    pub seed: u64,
+    /// Scenes (columns), out of placing, pushing, pick-place.
+    pub scenes: Vec<String>,
+    /// Rows.
+    pub rows: Vec<RowConfig>,
+    /// Base dataset settings.
+    #[serde(default)]
+    pub data: toml::Table,
+    /// Base meta-training settings (the pipeline's `TrainConfig`).
+    #[serde(default)]
+    pub train: toml::Table,
+    /// Base evaluation settings (the pipeline's `EvalConfig`).
+    #[serde(default)]
+    pub eval: toml::Table,
+    /// Per-scene overrides.
+    #[serde(default)]
+    pub scene: BTreeMap<String, SceneOverrides>,
+}
+
+/// The fully resolved settings of one cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellPlan {
+    /// Scene.
+    pub scene: String,
+    /// The row.
+    pub row: RowConfig,
+    /// Whether the row's learner exists.
+    pub implemented: bool,
+    /// Dataset.
+    pub data: DataConfig,
+    /// Meta-training.
+    pub train: TrainConfig,
+    /// Evaluation.
+    pub eval: EvalConfig,
+}
+
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+fn resolve<T: serde::de::DeserializeOwned>(
+    tables: &[&toml::Table],
+    what: &str,
+    origin: &str,
+) -> Result<T> {
+    let mut t = toml::Table::new();
+    for o in tables {
+        merge(&mut t, o);
+    }
+    toml::Value::Table(t)
+        .try_into()
+        .with_context(|| format!("{origin}: invalid {what} settings"))
+}
+
+impl Table1Config {
+    /// A shipped preset by name.
+    pub fn preset(name: &str) -> Result<Self> {
+        let text = PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| *t)
+            .with_context(|| {
+                format!(
+                    "unknown preset '{name}' (available: {})",
+                    PRESETS.map(|p| p.0).join(", ")
+                )
+            })?;
+        Self::parse(text, &format!("preset {name}"))
+    }
+
+    /// Reads a preset file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks a preset; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        let c: Table1Config =
+            toml::from_str(text).with_context(|| format!("{origin}: invalid table1 config"))?;
+        c.plan(origin)?;
+        Ok(c)
+    }
+
+    /// Replaces the DAML rows by one DAML row with adaptation loss `loss`.
+    pub fn with_loss(mut self, loss: &str) -> Self {
+        self.rows.retain(|r| r.learner != "daml");
+        self.rows.push(RowConfig {
+            key: format!("daml-{loss}"),
+            label: format!("DAML, {loss} loss"),
+            learner: "daml".into(),
+            loss: Some(loss.into()),
+        });
+        self
+    }
+
+    /// Resolves every cell's settings (errors name the preset and the section).
+    pub fn plan(&self, origin: &str) -> Result<Vec<CellPlan>> {
+        if self.scenes.is_empty() || self.rows.is_empty() {
+            bail!("{origin}: scenes and rows must not be empty");
+        }
+        for s in &self.scenes {
+            if !SCENES.contains(&s.as_str()) {
+                bail!("{origin}: scene '{s}' is not a Table 1 scene ({})", SCENES.join(", "));
+            }
+        }
+        for k in self.scene.keys() {
+            if !self.scenes.contains(k) {
+                bail!("{origin}: [scene.{k}] overrides a scene that is not in `scenes`");
+            }
+        }
+        let mut keys = std::collections::BTreeSet::new();
+        for r in &self.rows {
+            if !keys.insert(&r.key)
+                || r.key.is_empty()
+                || !r.key.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+            {
+                bail!("{origin}: row key '{}' is empty, repeated or not a plain name", r.key);
+            }
+        }
+        let empty = SceneOverrides::default();
+        let mut plans = Vec::new();
+        for scene in &self.scenes {
+            let o = self.scene.get(scene).unwrap_or(&empty);
+            let data: DataConfig = resolve(&[&self.data, &o.data], "data", origin)?;
+            let eval: EvalConfig = resolve(&[&self.eval, &o.eval], "eval", origin)?;
+            for row in &self.rows {
+                let mut row_t = toml::Table::new();
+                row_t.insert("learner".into(), row.learner.clone().into());
+                row_t.insert("seed".into(), toml::Value::Integer(self.seed as i64));
+                if let Some(l) = &row.loss {
+                    let mut loss = toml::Table::new();
+                    loss.insert("name".into(), l.clone().into());
+                    let mut daml = toml::Table::new();
+                    daml.insert("loss".into(), loss.into());
+                    row_t.insert("daml".into(), daml.into());
+                }
+                let implemented = row.learner == "daml";
+                let train: TrainConfig = resolve(&[&self.train, &o.train, &row_t], "train", origin)
+                    .with_context(|| format!("scene {scene}, row {}", row.key))?;
+                if implemented {
+                    train
+                        .validate()
+                        .with_context(|| format!("{origin}: scene {scene}, row {}", row.key))?;
+                }
+                plans.push(CellPlan {
+                    scene: scene.clone(),
+                    row: row.clone(),
+                    implemented,
+                    data: data.clone(),
+                    train,
+                    eval: eval.clone(),
+                });
+            }
+        }
+        Ok(plans)
+    }
+}
+
+/// The result of one cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellResult {
+    /// Scene.
+    pub scene: String,
+    /// Row key.
+    pub row: String,
+    /// Row label.
+    pub label: String,
+    /// `measured` or `not-implemented`.
+    pub status: String,
+    /// Measured success rate in percent.
+    pub success_percent: Option<f64>,
+    /// Outcome counts.
+    pub counts: Option<OutcomeCounts>,
+    /// The paper's number in percent.
+    pub paper_percent: Option<f64>,
+    /// Meta-training iterations.
+    pub iterations: Option<u64>,
+    /// Iteration of the selected model and its validation loss.
+    pub selected: Option<(u64, f64)>,
+    /// Seconds spent on this cell when it was computed (data, training and evaluation).
+    pub seconds: Option<f64>,
+    /// The run directory, relative to the output folder.
+    pub run_dir: Option<String>,
+    /// Fingerprint of the cell's settings (a cached cell is reused only when it matches).
+    pub fingerprint: String,
+    /// The evaluation summary.
+    pub eval: Option<EvalSummary>,
+}
+
+/// A finished (or partly finished) table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Table1 {
+    /// Preset name.
+    pub preset: String,
+    /// Seed.
+    pub seed: u64,
+    /// Scenes (columns).
+    pub scenes: Vec<String>,
+    /// Rows: (key, label).
+    pub rows: Vec<(String, String)>,
+    /// Every cell.
+    pub cells: Vec<CellResult>,
+}
+
+impl Table1 {
+    /// The cell of a scene and row.
+    pub fn cell(&self, scene: &str, row: &str) -> Option<&CellResult> {
+        self.cells.iter().find(|c| c.scene == scene && c.row == row)
+    }
+
+    /// The table in markdown, with the paper's number beside every measured one.
+    pub fn markdown(&self) -> String {
+        let mut s = format!(
+            "Table 1 (preset `{}`, seed {}): one-shot success rate on held-out objects, human demo from the robot's view; measured (paper)\n\n",
+            self.preset, self.seed
+        );
+        s.push_str("| method |");
+        for sc in &self.scenes {
+            s.push_str(&format!(" {sc} |"));
+        }
+        s.push_str("\n|---|");
+        for _ in &self.scenes {
+            s.push_str("---|");
+        }
+        s.push('\n');
+        for (key, label) in &self.rows {
+            s.push_str(&format!("| {label} |"));
+            for sc in &self.scenes {
+                let paper = paper_number(key, sc)
+                    .map_or_else(|| "paper: n/a".to_string(), |p| format!("paper {p:.1}%"));
+                let text = match self.cell(sc, key) {
+                    Some(c) if c.status == "measured" => {
+                        let counts = c.counts.map_or_else(String::new, |n| {
+                            format!(" {}/{}", n.success, n.episodes)
+                        });
+                        format!(
+                            "{:.1}%{counts} ({paper})",
+                            c.success_percent.unwrap_or(f64::NAN)
+                        )
+                    }
+                    Some(_) => format!("not yet implemented ({paper})"),
+                    None => format!("not run ({paper})"),
+                };
+                s.push_str(&format!(" {text} |"));
+            }
+            s.push('\n');
+        }
+        let failures: Vec<String> = self
+            .cells
+            .iter()
+            .filter_map(|c| {
+                c.counts.map(|n| {
+                    format!(
+                        "{} / {}: {} misidentified task, {} control failure",
+                        c.scene, c.label, n.misidentified_task, n.control_failure
+                    )
+                })
+            })
+            .collect();
+        if !failures.is_empty() {
+            s.push_str("\nFailures: ");
+            s.push_str(&failures.join("; "));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Progress bars on stderr.
+    pub progress: bool,
+}
+
+fn fingerprint(plan: &CellPlan) -> Result<String> {
+    let bytes = serde_json::to_vec(&(
+        plan,
+        concat!("daml-sim ", env!("CARGO_PKG_VERSION")),
+    ))?;
+    let d = Sha256::digest(bytes);
+    Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+}
+
+fn data_dir(out: &Path, scene: &str, data: &DataConfig) -> Result<PathBuf> {
+    let d = Sha256::digest(serde_json::to_vec(data)?);
+    let h: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
+    Ok(out.join("data").join(format!("{scene}-{h}")))
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    daml_data::hash::write_atomic(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Generates (or completes) a scene's dataset; returns its directory.
+pub fn ensure_dataset(out: &Path, scene: &str, data: &DataConfig, progress: bool) -> Result<PathBuf> {
+    let dir = data_dir(out, scene, data)?;
+    let source = SimSource::new(SimSourceConfig {
+        scene: SceneKind::parse(scene)?,
+        robot: "pr2".into(),
+        sim: SimConfig {
+            resolution: Resolution {
+                width: data.width,
+                height: data.height,
+            },
+            ..SimConfig::default()
+        },
+        human_domains: Some(data.human_domains.clone()),
+        ..Default::default()
+    })?;
+    let config = GenerateConfig {
+        seed: data.seed,
+        demos_per_task: data.demos_per_task,
+        tasks: TaskLimits {
+            train: data.train_tasks,
+            validation: data.validation_tasks,
+            held_out: data.held_out_tasks,
+        },
+        human_domains: data.human_domains.clone(),
+        progress,
+    };
+    let report = generate(&source, &config, &dir)
+        .with_context(|| format!("generating the {scene} dataset in {}", dir.display()))?;
+    if !report.failures.is_empty() {
+        let first = report.failures[0].to_string();
+        bail!(
+            "{}: {} demos could not be generated (first: {first}); rerun to retry",
+            dir.display(),
+            report.failures.len()
+        );
+    }
+    if report.written > 0 {
+        eprintln!(
+            "  data: {} demos written, {} kept, {:.0} frames/s -> {}",
+            report.written,
+            report.skipped,
+            report.frames_per_second(),
+            dir.display()
+        );
+    }
+    Ok(dir)
+}
+
+/// Runs (or completes) the table with the built-in adaptation losses.
+pub fn run(config: &Table1Config, options: &RunOptions) -> Result<Table1> {
+    run_with_losses(
+        config,
+        options,
+        &daml_losses::builtin_losses::<CpuBackend>(),
+    )
+}
+
+/// Runs (or completes) the table, building DAML's adaptation losses from `losses` (the
+/// built-in registry plus a user's own; see CONTRIBUTING.md).
+pub fn run_with_losses(
+    config: &Table1Config,
+    options: &RunOptions,
+    losses: &Registry<LossConstructor<CpuBackend>>,
+) -> Result<Table1> {
+    let plans = config.plan(&format!("preset {}", config.preset))?;
+    for p in plans.iter().filter(|p| p.implemented) {
+        losses
+            .get(&p.train.daml.loss.name)
+            .with_context(|| format!("row {}", p.row.key))?;
+    }
+    let out = &options.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_atomic(
+        &out.join("config.toml"),
+        toml::to_string(config)
+            .context("serialising the config")?
+            .as_bytes(),
+    )?;
+    let device = Default::default();
+    let mut table = Table1 {
+        preset: config.preset.clone(),
+        seed: config.seed,
+        scenes: config.scenes.clone(),
+        rows: config
+            .rows
+            .iter()
+            .map(|r| (r.key.clone(), r.label.clone()))
+            .collect(),
+        cells: Vec::new(),
+    };
+    for (i, plan) in plans.iter().enumerate() {
+        let name = format!("{}__{}", plan.scene, plan.row.key);
+        let fp = fingerprint(plan)?;
+        let cell_path = out.join("cells").join(format!("{name}.json"));
+        let paper = paper_number(&plan.row.key, &plan.scene);
+        eprintln!("[{}/{}] {} / {}", i + 1, plans.len(), plan.scene, plan.row.label);
+        if !plan.implemented {
+            table.cells.push(CellResult {
+                scene: plan.scene.clone(),
+                row: plan.row.key.clone(),
+                label: plan.row.label.clone(),
+                status: "not-implemented".into(),
+                success_percent: None,
+                counts: None,
+                paper_percent: paper,
+                iterations: None,
+                selected: None,
+                seconds: None,
+                run_dir: None,
+                fingerprint: fp,
+                eval: None,
+            });
+            eprintln!("  learner '{}' is not implemented yet", plan.row.learner);
+            continue;
+        }
+        if let Ok(bytes) = std::fs::read(&cell_path) {
+            if let Ok(c) = serde_json::from_slice::<CellResult>(&bytes) {
+                if c.fingerprint == fp {
+                    eprintln!("  finished earlier: {:.1}%", c.success_percent.unwrap_or(f64::NAN));
+                    table.cells.push(c);
+                    continue;
+                }
+            }
+        }
+        let clock = Instant::now();
+        let data = ensure_dataset(out, &plan.scene, &plan.data, options.progress)?;
+        let run_rel = format!("runs/{name}");
+        let run_dir = out.join(&run_rel);
+        let report = train(
+            &plan.train,
+            &data,
+            &run_dir,
+            TrainOptions {
+                resume: true,
+                progress: options.progress,
+            },
+            losses,
+            &device,
+        )
+        .with_context(|| format!("meta-training {name} in {}", run_dir.display()))?;
+        eprintln!(
+            "  trained {} iterations ({:.2} it/s){}",
+            report.iterations,
+            report.iterations_per_second,
+            report
+                .best
+                .map_or_else(String::new, |b| format!(", selected iteration {} (validation loss {:.4})", b.iteration, b.val_loss))
+        );
+        let summary = evaluate(&run_dir, &plan.eval, None, options.progress, losses, &device)
+            .with_context(|| format!("evaluating {name}"))?;
+        eprintln!(
+            "  success {}/{} ({:.1}%; paper {})",
+            summary.counts.success,
+            summary.counts.episodes,
+            100.0 * summary.success_rate,
+            paper.map_or_else(|| "n/a".into(), |p| format!("{p:.1}%"))
+        );
+        for (src, dst) in [
+            (run_dir.join("learning_curve.png"), out.join("curves").join(format!("{name}.png"))),
+        ] {
+            if src.exists() {
+                std::fs::create_dir_all(out.join("curves"))?;
+                std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
+            }
+        }
+        let cell = CellResult {
+            scene: plan.scene.clone(),
+            row: plan.row.key.clone(),
+            label: plan.row.label.clone(),
+            status: "measured".into(),
+            success_percent: Some(100.0 * summary.success_rate),
+            counts: Some(summary.counts),
+            paper_percent: paper,
+            iterations: Some(report.iterations),
+            selected: report.best.map(|b| (b.iteration, b.val_loss)),
+            seconds: Some(clock.elapsed().as_secs_f64()),
+            run_dir: Some(run_rel),
+            fingerprint: fp,
+            eval: Some(summary),
+        };
+        write_atomic(&cell_path, &serde_json::to_vec_pretty(&cell)?)?;
+        table.cells.push(cell);
+    }
+    write_atomic(&out.join("table1.json"), &serde_json::to_vec_pretty(&table)?)?;
+    write_atomic(&out.join("table1.md"), table.markdown().as_bytes())?;
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_resolves_every_cell() {
+        for (name, _) in PRESETS {
+            let c = Table1Config::preset(name).unwrap();
+            let plans = c.plan(name).unwrap();
+            assert_eq!(plans.len(), c.scenes.len() * c.rows.len(), "{name}");
+            for p in plans.iter().filter(|p| p.implemented) {
+                assert_eq!(p.train.seed, c.seed);
+                assert!(p.train.daml.loss.name == "temporal" || p.train.daml.loss.name == "linear");
+            }
+        }
+    }
+
+    #[test]
+    fn scene_overrides_and_loss_swap_apply() {
+        let c = Table1Config::preset("cpu").unwrap();
+        let plans = c.plan("cpu").unwrap();
+        let placing = plans.iter().find(|p| p.scene == "placing" && p.implemented).unwrap();
+        let pushing = plans.iter().find(|p| p.scene == "pushing" && p.implemented).unwrap();
+        assert_ne!(placing.train.daml.inner_lr, pushing.train.daml.inner_lr);
+        let swapped = c.with_loss("bc");
+        let plans = swapped.plan("swapped").unwrap();
+        assert!(plans
+            .iter()
+            .filter(|p| p.implemented)
+            .all(|p| p.train.daml.loss.name == "bc" && p.row.key == "daml-bc"));
+    }
+
+    #[test]
+    fn bad_presets_name_the_problem() {
+        let base = include_str!("../presets/smoke.toml");
+        let typo = base.replace("iterations =", "iteratons =");
+        let e = format!("{:#}", Table1Config::parse(&typo, "typo.toml").unwrap_err());
+        assert!(e.contains("typo.toml") && e.contains("iteratons"), "{e}");
+        let bad_scene = base.replace("\"pushing\"", "\"juggling\"");
+        let e = format!("{:#}", Table1Config::parse(&bad_scene, "s.toml").unwrap_err());
+        assert!(e.contains("juggling"), "{e}");
+    }
+
+    #[test]
+    fn markdown_has_every_cell_and_the_paper_numbers() {
+        let t = Table1 {
+            preset: "x".into(),
+            seed: 0,
+            scenes: SCENES.iter().map(|s| s.to_string()).collect(),
+            rows: vec![
+                ("da-lstm".into(), "DA-LSTM".into()),
+                ("daml-temporal".into(), "DAML, temporal loss".into()),
+            ],
+            cells: vec![CellResult {
+                scene: "pushing".into(),
+                row: "daml-temporal".into(),
+                label: "DAML, temporal loss".into(),
+                status: "measured".into(),
+                success_percent: Some(50.0),
+                counts: Some(OutcomeCounts {
+                    episodes: 4,
+                    success: 2,
+                    misidentified_task: 1,
+                    control_failure: 1,
+                }),
+                paper_percent: Some(88.9),
+                iterations: Some(1),
+                selected: None,
+                seconds: None,
+                run_dir: None,
+                fingerprint: String::new(),
+                eval: None,
+            }],
+        };
+        let md = t.markdown();
+        assert!(md.contains("50.0% 2/4 (paper 88.9%)"), "{md}");
+        assert!(md.contains("not run (paper 33.3%)"), "{md}");
+        assert_eq!(md.lines().filter(|l| l.starts_with("| ")).count(), 3);
+    }
+}

@@ -1,0 +1,294 @@
+//! `paper_repro train`, `eval`, `export` and `table1`: meta-training runs, their evaluation on
+//! held-out objects, and Table 1 of the paper.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use clap::{Args, ValueEnum};
+use daml_pipeline::train::TrainOptions;
+use daml_pipeline::{
+    evaluate, export_safetensors, read_checkpoint, train, CpuBackend, EvalConfig, TrainConfig,
+};
+use table1::{RunOptions, Table1Config};
+
+/// Size presets shared by `train` and `table1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Preset {
+    /// Tiny sizes: the whole pipeline in about a minute (CI).
+    Smoke,
+    /// The CPU reproduction (Table 1 in about 2 hours on 2 cores).
+    Cpu,
+    /// The paper's sizes (days on a CPU).
+    Paper,
+}
+
+impl Preset {
+    fn name(self) -> &'static str {
+        match self {
+            Preset::Smoke => "smoke",
+            Preset::Cpu => "cpu",
+            Preset::Paper => "paper",
+        }
+    }
+}
+
+/// Arguments of `paper_repro train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Scene of the dataset (placing, pushing, pick-place; selects the preset's settings).
+    #[arg(long)]
+    scene: String,
+    /// Learner.
+    #[arg(long, default_value = "daml")]
+    learner: String,
+    /// Adaptation loss (any registered loss: temporal, linear, ...).
+    #[arg(long, default_value = "temporal")]
+    loss: String,
+    /// Settings preset (the Table 1 preset's settings for this scene).
+    #[arg(long, value_enum, default_value = "cpu")]
+    preset: Preset,
+    /// A TrainConfig TOML file used instead of the preset.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Dataset directory (from `paper_repro data generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Run directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed (default: the preset's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Meta-training iterations (default: the preset's).
+    #[arg(long)]
+    iterations: Option<u64>,
+    /// Continue a run from its checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Arguments of `paper_repro eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Run directory (from `paper_repro train`).
+    #[arg(long)]
+    run: PathBuf,
+    /// Scene (must be the run's).
+    #[arg(long)]
+    scene: Option<String>,
+    /// Rollouts per held-out object.
+    #[arg(long, default_value_t = 3)]
+    trials: u32,
+    /// Evaluate only the first N held-out objects.
+    #[arg(long)]
+    max_tasks: Option<usize>,
+    /// `best` (selected by validation loss) or `last`.
+    #[arg(long, default_value = "best")]
+    checkpoint: String,
+    /// Rollout GIFs to write.
+    #[arg(long, default_value_t = 4)]
+    gifs: usize,
+    /// Seed of the evaluation demos and placements.
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
+    /// Output folder (default RUN/eval).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Arguments of `paper_repro export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Run directory.
+    #[arg(long)]
+    run: PathBuf,
+    /// `best` or `last`.
+    #[arg(long, default_value = "best")]
+    checkpoint: String,
+    /// Output `.safetensors` file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Arguments of `paper_repro table1`.
+#[derive(Debug, Args)]
+pub struct Table1Args {
+    /// Preset.
+    #[arg(long, value_enum, default_value = "cpu")]
+    preset: Preset,
+    /// A preset file used instead of a shipped preset.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder (default out/table1-<preset>); an earlier run there is continued.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Use this registered adaptation loss for the DAML row instead of the linear and temporal rows.
+    #[arg(long)]
+    loss: Option<String>,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn preset_train_config(preset: Preset, scene: &str, learner: &str, loss: &str) -> anyhow::Result<TrainConfig> {
+    let c = Table1Config::preset(preset.name())?.with_loss(loss);
+    let plans = c.plan(preset.name())?;
+    let plan = plans
+        .iter()
+        .find(|p| p.scene == scene && p.row.learner == learner)
+        .with_context(|| {
+            format!(
+                "preset {} has no {learner} settings for scene '{scene}' (scenes: {}); pass --config FILE",
+                preset.name(),
+                c.scenes.join(", ")
+            )
+        })?;
+    Ok(plan.train.clone())
+}
+
+/// Runs `paper_repro train`.
+pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
+    let mut config = match &a.config {
+        Some(path) => daml_core::read_toml_config::<TrainConfig>(path)?,
+        None => preset_train_config(a.preset, &a.scene, &a.learner, &a.loss)?,
+    };
+    if a.config.is_some() {
+        config.learner = a.learner.clone();
+        config.daml.loss.name = a.loss.clone();
+    }
+    if let Some(s) = a.seed {
+        config.seed = s;
+    }
+    if let Some(n) = a.iterations {
+        config.iterations = n;
+    }
+    let manifest = daml_data::Manifest::read(&a.data)?;
+    if manifest.scene != a.scene {
+        bail!(
+            "{} holds a {} dataset, not {}",
+            a.data.display(),
+            manifest.scene,
+            a.scene
+        );
+    }
+    let losses = daml_losses::builtin_losses::<CpuBackend>();
+    let report = train(
+        &config,
+        &a.data,
+        &a.out,
+        TrainOptions {
+            resume: a.resume,
+            progress: !a.quiet,
+        },
+        &losses,
+        &Default::default(),
+    )?;
+    println!(
+        "{}: {} iterations ({} this call, {:.2} it/s), last training loss {}, selected {}",
+        a.out.display(),
+        report.iterations,
+        report.iterations_run,
+        report.iterations_per_second,
+        report
+            .last_train_loss
+            .map_or_else(|| "-".into(), |l| format!("{l:.4}")),
+        report.best.map_or_else(
+            || "the last model".into(),
+            |b| format!("iteration {} (validation loss {:.4})", b.iteration, b.val_loss)
+        )
+    );
+    Ok(())
+}
+
+/// Runs `paper_repro eval`.
+pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
+    let config = EvalConfig {
+        trials: a.trials,
+        max_tasks: a.max_tasks,
+        checkpoint: a.checkpoint.clone(),
+        gifs: a.gifs,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let losses = daml_losses::builtin_losses::<CpuBackend>();
+    let s = evaluate(
+        &a.run,
+        &config,
+        a.out.as_deref(),
+        !a.quiet,
+        &losses,
+        &Default::default(),
+    )?;
+    if let Some(scene) = &a.scene {
+        if *scene != s.scene {
+            bail!("the run in {} is a {} run, not {scene}", a.run.display(), s.scene);
+        }
+    }
+    let c = s.counts;
+    println!(
+        "{} ({}, iteration {}): {}/{} successes ({:.1}%) over {} held-out objects x {} trials; failures: {} misidentified task, {} control failure",
+        s.scene,
+        a.run.display(),
+        s.iteration,
+        c.success,
+        c.episodes,
+        100.0 * s.success_rate,
+        s.tasks,
+        a.trials,
+        c.misidentified_task,
+        c.control_failure
+    );
+    Ok(())
+}
+
+/// Runs `paper_repro export`.
+pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
+    let file = match a.checkpoint.as_str() {
+        "best" => "best.json",
+        "last" => "checkpoint.json",
+        other => bail!("--checkpoint '{other}': expected best or last"),
+    };
+    let ckpt = read_checkpoint(&a.run.join(file))?;
+    export_safetensors(&ckpt, &a.out)?;
+    println!(
+        "{} (iteration {}) -> {}",
+        a.run.join(file).display(),
+        ckpt.iteration,
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Runs `paper_repro table1`.
+pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
+    let mut config = match &a.config {
+        Some(p) => Table1Config::from_file(p)?,
+        None => Table1Config::preset(a.preset.name())?,
+    };
+    if let Some(loss) = &a.loss {
+        config = config.with_loss(loss);
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("out/table1-{}", config.preset)));
+    let table = table1::run(
+        &config,
+        &RunOptions {
+            out: out.clone(),
+            progress: !a.quiet,
+        },
+    )?;
+    println!("{}", table.markdown());
+    println!(
+        "results: {} (table1.md, table1.json, cells/, curves/, runs/*/eval/*.gif)",
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,48 @@
+//! The whole pipeline on the smoke preset: data generation, meta-training and closed-loop
+//! evaluation for every cell of Table 1, then a second call that reuses every finished cell.
+
+use std::time::Instant;
+
+use table1::{RunOptions, Table1Config, SCENES};
+
+#[test]
+fn smoke_preset_fills_every_cell_and_resumes() {
+    let out = tempfile::tempdir().unwrap();
+    let config = Table1Config::preset("smoke").unwrap();
+    let options = RunOptions {
+        out: out.path().to_path_buf(),
+        progress: false,
+    };
+    let table = table1::run(&config, &options).unwrap();
+    assert_eq!(table.cells.len(), SCENES.len() * config.rows.len());
+    for scene in SCENES {
+        for row in &config.rows {
+            let c = table.cell(scene, &row.key).expect("missing cell");
+            if row.learner == "daml" {
+                assert_eq!(c.status, "measured");
+                let n = c.counts.expect("counts");
+                assert!(n.episodes > 0);
+                assert_eq!(n.episodes, n.success + n.misidentified_task + n.control_failure);
+                let p = c.success_percent.unwrap();
+                assert!((0.0..=100.0).contains(&p));
+                let run = out.path().join(c.run_dir.as_ref().unwrap());
+                for f in ["best.json", "learning_curve.png", "policy.safetensors", "eval/summary.json"] {
+                    assert!(run.join(f).exists(), "{scene}/{}: {f} missing", row.key);
+                }
+            } else {
+                assert_eq!(c.status, "not-implemented");
+                assert!(c.success_percent.is_none());
+            }
+            assert!(c.paper_percent.is_some());
+        }
+    }
+    let md = std::fs::read_to_string(out.path().join("table1.md")).unwrap();
+    assert_eq!(md, table.markdown());
+    assert!(md.contains("not yet implemented"));
+    assert!(out.path().join("table1.json").exists());
+    // A second run reuses every finished cell.
+    let clock = Instant::now();
+    let again = table1::run(&config, &options).unwrap();
+    assert_eq!(again, table);
+    assert!(clock.elapsed().as_secs() < 30);
+}
