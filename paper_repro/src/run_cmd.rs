@@ -131,6 +131,9 @@ pub struct Table1Args {
     /// Use this registered adaptation loss for the DAML row instead of the linear and temporal rows.
     #[arg(long)]
     loss: Option<String>,
+    /// Run only these scenes (repeat or comma-separate; default: all of the preset's).
+    #[arg(long, value_delimiter = ',')]
+    scene: Vec<String>,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -273,6 +276,9 @@ pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
     };
     if let Some(loss) = &a.loss {
         config = config.with_loss(loss);
+    }
+    if !a.scene.is_empty() {
+        config = config.only_scenes(&a.scene)?;
     }
     let out = a
         .out

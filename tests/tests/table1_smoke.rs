@@ -29,6 +29,16 @@ fn smoke_preset_fills_every_cell_and_resumes() {
                 for f in ["best.json", "learning_curve.png", "policy.safetensors", "eval/summary.json"] {
                     assert!(run.join(f).exists(), "{scene}/{}: {f} missing", row.key);
                 }
+                // The recorded rollout decodes as a demo file, beside its GIF.
+                let mcap: Vec<_> = std::fs::read_dir(run.join("eval"))
+                    .unwrap()
+                    .map(|e| e.unwrap().path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                    .collect();
+                assert_eq!(mcap.len(), 1, "{scene}/{}", row.key);
+                let demo = daml_data::read_demo_file(&mcap[0]).unwrap();
+                assert!(demo.header.robot_demo && demo.header.frames > 0);
+                assert!(mcap[0].with_extension("gif").exists());
             } else {
                 assert_eq!(c.status, "not-implemented");
                 assert!(c.success_percent.is_none());

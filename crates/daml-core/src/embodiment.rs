@@ -277,12 +277,15 @@ pub fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
         }
         a.swap(col, piv);
         b.swap(col, piv);
-        for row in col + 1..6 {
-            let f = a[row][col] / a[col][col];
-            for k in col..6 {
-                a[row][k] -= f * a[col][k];
+        let (top, below) = a.split_at_mut(col + 1);
+        let pivot = &top[col];
+        let (b_top, b_below) = b.split_at_mut(col + 1);
+        for (row, b_row) in below.iter_mut().zip(b_below.iter_mut()) {
+            let f = row[col] / pivot[col];
+            for (x, p) in row[col..].iter_mut().zip(&pivot[col..]) {
+                *x -= f * p;
             }
-            b[row] -= f * b[col];
+            *b_row -= f * b_top[col];
         }
     }
     let mut x = [0.0; 6];

@@ -14,9 +14,14 @@
 
 use std::path::{Path, PathBuf};
 
-use daml_core::{Action, AdaptedPolicy, Frames, HumanDemo, MetaLearner, Registry};
+use daml_core::{
+    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, MetaLearner, Registry, RobotDemo,
+    Sequence,
+};
 use daml_data::file::{dequantise, quantise};
-use daml_data::{Demo, Domain as DataDomain, Manifest, StateNormalization};
+use daml_data::{
+    write_demo_file, Demo, Domain as DataDomain, Manifest, StateNormalization, StoredDemo,
+};
 use daml_learners::Daml;
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
@@ -45,7 +50,8 @@ pub struct EvalConfig {
     pub domain: DataDomain,
     /// Which checkpoint: `best` (model selection by validation loss, default) or `last`.
     pub checkpoint: String,
-    /// Rollout GIFs to write (default 4), side by side with the human demo.
+    /// Rollouts to record (default 4): an MCAP file each, and a GIF side by side with the
+    /// human demo.
     pub gifs: usize,
     /// Seed of the human demos and initial placements (default 1000, distinct from the
     /// training data seeds).
@@ -82,7 +88,8 @@ pub struct EpisodeResult {
     pub reason: String,
     /// Control steps run.
     pub steps: usize,
-    /// GIF of the episode beside the human demo, when one was written.
+    /// GIF of the episode beside the human demo, when one was written (an MCAP file of the
+    /// rollout with the same stem is written beside it).
     pub gif: Option<String>,
 }
 
@@ -164,8 +171,72 @@ fn subsample(demo: &HumanDemo, t: usize) -> Result<HumanDemo> {
     })
 }
 
+/// A closed-loop episode that also records what a robot demo holds (frames, depth, states,
+/// actions, gripper commands, poses), so it can be written as an MCAP file. The loop is the
+/// one of `daml_sim::rollout`, so the outcome is the same.
+fn recorded_rollout(
+    world: &mut World,
+    controller: &mut dyn Controller,
+    robot: &str,
+) -> Result<(daml_sim::Outcome, usize, RobotDemo)> {
+    let total = world.episode_steps();
+    let (mut rgb, mut depth, mut states, mut actions, mut gripper) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut h, mut w, mut t, mut action_dim) = (0, 0, 0, 0);
+    let state_dim = world.scene().state_dim();
+    while world.steps() < total {
+        let obs = world.observe()?;
+        let res = world.config().resolution;
+        (h, w) = (res.height, res.width);
+        rgb.extend_from_slice(&obs.rgb);
+        if let Some(d) = &obs.depth {
+            depth.extend_from_slice(d);
+        }
+        states.extend_from_slice(&obs.state);
+        let action = controller.act(&obs)?;
+        action_dim = action.command.len();
+        actions.extend_from_slice(&action.command);
+        if let Some(c) = action.gripper_close {
+            gripper.push(if c { 1.0 } else { 0.0 });
+        }
+        world.apply(&action)?;
+        t += 1;
+    }
+    let task = world.task();
+    let demo = RobotDemo {
+        frames: Frames::new(t, 3, h, w, rgb)?,
+        depth: if depth.is_empty() {
+            None
+        } else {
+            Some(Frames::new(t, 1, h, w, depth)?)
+        },
+        states: Sequence::new(t, state_dim, states)?,
+        actions: Sequence::new(t, action_dim, actions)?,
+        gripper,
+        final_pose: world.gripper_points()?.to_vec(),
+        contact_pose: world.contact_pose().map(|p| p.to_vec()),
+        meta: DemoMeta {
+            scene: world.scene().name().into(),
+            task_id: task.id(),
+            domain: "robot".into(),
+            demonstrator: "adapted-policy".into(),
+            kind: "policy-rollout".into(),
+            background: 0,
+            seed: world.seed(),
+            robot: robot.into(),
+            objects: task.object_ids(),
+            generator: concat!("daml-pipeline ", env!("CARGO_PKG_VERSION")).into(),
+        },
+    };
+    Ok((world.outcome(), world.steps(), demo))
+}
+
+/// The seed of task `task`'s trial `trial` (`u64::MAX`: its human demo); splitmix64 of the
+/// three, kept as it was when the README's numbers were measured.
 fn episode_seed(base: u64, task: usize, trial: u64) -> u64 {
-    let mut z = base ^ (task as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ trial.wrapping_mul(0xd1b5_4a32_d192_ed03);
+    let mut z = base
+        ^ (task as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ trial.wrapping_mul(0xd1b5_4a32_d192_ed03);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
@@ -278,13 +349,24 @@ pub fn evaluate<B: PatchBackend>(
                 &source.config().sim,
                 seed,
             )?;
-            let keep = gifs_left > 0;
-            let r = rollout(&mut world, &mut controller, keep)?;
-            counts.add(&r.outcome);
-            let gif = match &r.frames {
-                Some(f) => {
+            let (outcome, steps, recorded) = if gifs_left > 0 {
+                let (o, n, demo) = recorded_rollout(&mut world, &mut controller, &manifest.robot)?;
+                (o, n, Some(demo))
+            } else {
+                let r = rollout(&mut world, &mut controller, false)?;
+                (r.outcome, r.steps, None)
+            };
+            counts.add(&outcome);
+            let gif = match &recorded {
+                Some(demo) => {
                     gifs_left -= 1;
-                    let name = format!("rollout-{}-trial{trial}.gif", task.id());
+                    let stem = format!("rollout-{}-trial{trial}", task.id());
+                    // The rollout as an MCAP file (open it in Foxglove) and as a GIF beside
+                    // the human demo that conditioned it.
+                    let stored = StoredDemo::from_demo(&Demo::Robot(demo.clone()), trial)?;
+                    write_demo_file(&out.join(format!("{stem}.mcap")), &stored)?;
+                    let f = &demo.frames;
+                    let name = format!("{stem}.gif");
                     daml_report::write_side_by_side_gif(
                         &out.join(&name),
                         &[
@@ -309,14 +391,14 @@ pub fn evaluate<B: PatchBackend>(
                 trial,
                 seed,
                 demonstrator: human.meta.demonstrator.clone(),
-                outcome: match r.outcome.kind {
+                outcome: match outcome.kind {
                     OutcomeKind::Success => "success",
                     OutcomeKind::MisidentifiedTask => "misidentified-task",
                     OutcomeKind::ControlFailure => "control-failure",
                 }
                 .into(),
-                reason: r.outcome.reason.clone(),
-                steps: r.steps,
+                reason: outcome.reason.clone(),
+                steps,
                 gif,
             });
             bar.inc(1);

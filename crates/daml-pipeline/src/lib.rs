@@ -19,7 +19,7 @@
 //! | `best.json` | the checkpoint with the lowest validation loss (model selection) |
 //! | `learning_curve.png` | training and validation meta-loss |
 //! | `policy.safetensors` | the selected policy's theta (`conv.0.weight`, ...) and psi (`loss.*`) |
-//! | `eval/` | `summary.json`, `episodes.json`, `*.gif` from [`evaluate`] |
+//! | `eval/` | `summary.json`, `episodes.json`, rollout `*.mcap` and `*.gif` from [`evaluate`] |
 
 mod error;
 pub mod eval;

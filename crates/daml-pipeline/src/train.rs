@@ -354,7 +354,10 @@ pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
             .collect(),
     };
     let path = run_dir.join("learning_curve.png");
+    // Log scale when every loss is positive (mixture-density losses can be negative).
+    let log_y = records.iter().all(|r| r.meta_loss > 0.0 || !r.meta_loss.is_finite());
     let chart = daml_report::ChartConfig {
+        log_y,
         title: format!(
             "meta-training: {}",
             run_dir.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())

@@ -79,8 +79,9 @@ fn to_sim_split(split: DataSplit) -> Split {
     }
 }
 
-fn mix(seed: u64, salt: u64) -> u64 {
-    // splitmix64 of the pair: cheap, deterministic and well spread.
+/// Mixes a seed with a salt (splitmix64 of the pair): cheap, deterministic and well spread.
+/// Used for attempt seeds here and for evaluation episode seeds.
+pub fn mix_seed(seed: u64, salt: u64) -> u64 {
     let mut z = seed ^ salt.wrapping_mul(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
@@ -152,7 +153,7 @@ impl SimSource {
         Ok(ids
             .iter()
             .map(|&target| {
-                let mut rng = ChaCha8Rng::seed_from_u64(mix(u64::from(target), 0x7a5c));
+                let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(u64::from(target), 0x7a5c));
                 let mut distractors = Vec::new();
                 while distractors.len() + 1 < need {
                     let id = ids[rng.random_range(0..ids.len())];
@@ -229,7 +230,7 @@ impl SimSource {
         let robot = self.config.robot.as_str();
         let mut last = None;
         for attempt in 0..self.config.max_attempts {
-            let s = if attempt == 0 { seed } else { mix(seed, u64::from(attempt)) };
+            let s = if attempt == 0 { seed } else { mix_seed(seed, u64::from(attempt)) };
             let (mut demo, outcome) = match domain {
                 DataDomain::Robot => {
                     let (d, o) = record_robot_demo(task, robot, self.kind, &self.config.sim, s)?;

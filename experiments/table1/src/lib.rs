@@ -10,7 +10,8 @@
 //!    is completed, not regenerated),
 //! 2. meta-train (`OUT/runs/<scene>__<row>`; a killed run resumes from its checkpoint),
 //! 3. evaluate on the held-out objects (`OUT/runs/<scene>__<row>/eval`),
-//! 4. record the cell in `OUT/cells/<scene>__<row>.json` with a fingerprint of its settings;
+//! 4. copy its learning curve to `OUT/curves/` and its rollout GIFs to `OUT/rollouts/`,
+//! 5. record the cell in `OUT/cells/<scene>__<row>.json` with a fingerprint of its settings;
 //!    a finished cell with the same fingerprint is reused, so a killed `table1` run
 //!    continues where it stopped.
 //!
@@ -227,6 +228,18 @@ impl Table1Config {
             toml::from_str(text).with_context(|| format!("{origin}: invalid table1 config"))?;
         c.plan(origin)?;
         Ok(c)
+    }
+
+    /// Keeps only the given scenes (columns), for example to run the pushing cells alone.
+    pub fn only_scenes(mut self, scenes: &[String]) -> Result<Self> {
+        for s in scenes {
+            if !self.scenes.contains(s) {
+                bail!("scene '{s}' is not in preset {} ({})", self.preset, self.scenes.join(", "));
+            }
+        }
+        self.scenes.retain(|s| scenes.contains(s));
+        self.scene.retain(|k, _| scenes.contains(k));
+        Ok(self)
     }
 
     /// Replaces the DAML rows by one DAML row with adaptation loss `loss`.
@@ -601,13 +614,31 @@ pub fn run_with_losses(
             100.0 * summary.success_rate,
             paper.map_or_else(|| "n/a".into(), |p| format!("{p:.1}%"))
         );
-        for (src, dst) in [
-            (run_dir.join("learning_curve.png"), out.join("curves").join(format!("{name}.png"))),
-        ] {
-            if src.exists() {
-                std::fs::create_dir_all(out.join("curves"))?;
-                std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
+        // Learning curves and rollout GIFs are also collected at the top of the output folder.
+        let mut copies = vec![(
+            run_dir.join("learning_curve.png"),
+            out.join("curves").join(format!("{name}.png")),
+        )];
+        let eval_dir = run_dir.join("eval");
+        for entry in std::fs::read_dir(&eval_dir)
+            .with_context(|| format!("reading {}", eval_dir.display()))?
+        {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == "gif") {
+                if let Some(file) = path.file_name() {
+                    let dst = out
+                        .join("rollouts")
+                        .join(format!("{name}__{}", file.to_string_lossy()));
+                    copies.push((path.clone(), dst));
+                }
             }
+        }
+        for (src, dst) in copies {
+            if let Some(dir) = dst.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
         }
         let cell = CellResult {
             scene: plan.scene.clone(),
