@@ -37,6 +37,8 @@ enum Command {
     Eval(run_cmd::EvalArgs),
     /// Export a run's policy and loss parameters to safetensors.
     Export(run_cmd::ExportArgs),
+    /// Redraw a run's learning curve (also while it trains).
+    Plot(run_cmd::PlotArgs),
     /// Table 1: placing, pushing, pick-and-place from human demos (data, training, evaluation).
     Table1(run_cmd::Table1Args),
 }
@@ -50,6 +52,7 @@ fn main() {
         Command::Train(args) => run_cmd::run_train(args),
         Command::Eval(args) => run_cmd::run_eval(args),
         Command::Export(args) => run_cmd::run_export(args),
+        Command::Plot(args) => run_cmd::run_plot(args),
         Command::Table1(args) => run_cmd::run_table1(args),
     };
     if let Err(e) = result {

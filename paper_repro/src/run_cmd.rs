@@ -116,6 +116,21 @@ pub struct ExportArgs {
     out: PathBuf,
 }
 
+/// Arguments of `paper_repro plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Run directory (also while it is training).
+    #[arg(long)]
+    run: PathBuf,
+}
+
+/// Runs `paper_repro plot`: redraws `RUN/learning_curve.png` from `RUN/metrics.jsonl`.
+pub fn run_plot(a: PlotArgs) -> anyhow::Result<()> {
+    let path = daml_pipeline::train::plot_learning_curve(&a.run)?;
+    println!("{}", path.display());
+    Ok(())
+}
+
 /// Arguments of `paper_repro table1`.
 #[derive(Debug, Args)]
 pub struct Table1Args {
@@ -293,7 +308,7 @@ pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
     )?;
     println!("{}", table.markdown());
     println!(
-        "results: {} (table1.md, table1.json, cells/, curves/, runs/*/eval/*.gif)",
+        "results: {} (table1.md, table1.json, cells/, curves/*.png, rollouts/*.gif, runs/*/eval/ with rollout MCAP files)",
         out.display()
     );
     Ok(())

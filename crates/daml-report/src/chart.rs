@@ -184,14 +184,14 @@ fn render_line_chart(
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
         if cfg.log_y {
-            // Pad 5% of the span in log space; a single value gets a factor 2 each way.
-            let (l0, l1) = (y0.ln(), y1.ln());
-            let pad = if l1 > l0 {
-                0.05 * (l1 - l0)
-            } else {
-                std::f64::consts::LN_2
-            };
-            let range = (l0 - pad).exp().max(f64::MIN_POSITIVE)..(l1 + pad).exp().min(f64::MAX);
+            // Whole decades, at least one: plotters labels a log axis at powers of ten, so
+            // a range inside one decade would have no tick labels at all.
+            let lo = 10f64.powf(y0.log10().floor()).max(f64::MIN_POSITIVE);
+            let mut hi = 10f64.powf(y1.log10().ceil()).min(f64::MAX);
+            if hi <= lo {
+                hi = (lo * 10.0).min(f64::MAX);
+            }
+            let range = lo..hi;
             draw(&root, cfg, &kept, x_range, range.log_scale())
         } else {
             draw(&root, cfg, &kept, x_range, widen(y0, y1, 0.05))
