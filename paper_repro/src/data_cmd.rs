@@ -221,7 +221,11 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
         Source::Random => Box::new(RandomSource::new(RandomSourceConfig {
             scene: a.scene.name().into(),
             robot: robot.into(),
-            tasks: [tasks.unwrap_or(8), eval_tasks.unwrap_or(2), eval_tasks.unwrap_or(2)],
+            tasks: [
+                tasks.unwrap_or(8),
+                eval_tasks.unwrap_or(2),
+                eval_tasks.unwrap_or(2),
+            ],
             height,
             width,
             depth: a.scene == Scene::PickPlace,

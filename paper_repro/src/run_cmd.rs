@@ -154,7 +154,12 @@ pub struct Table1Args {
     quiet: bool,
 }
 
-fn preset_train_config(preset: Preset, scene: &str, learner: &str, loss: &str) -> anyhow::Result<TrainConfig> {
+fn preset_train_config(
+    preset: Preset,
+    scene: &str,
+    learner: &str,
+    loss: &str,
+) -> anyhow::Result<TrainConfig> {
     let c = Table1Config::preset(preset.name())?.with_loss(loss);
     let plans = c.plan(preset.name())?;
     let plan = plans
@@ -218,7 +223,10 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
             .map_or_else(|| "-".into(), |l| format!("{l:.4}")),
         report.best.map_or_else(
             || "the last model".into(),
-            |b| format!("iteration {} (validation loss {:.4})", b.iteration, b.val_loss)
+            |b| format!(
+                "iteration {} (validation loss {:.4})",
+                b.iteration, b.val_loss
+            )
         )
     );
     Ok(())
@@ -245,7 +253,11 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     )?;
     if let Some(scene) = &a.scene {
         if *scene != s.scene {
-            bail!("the run in {} is a {} run, not {scene}", a.run.display(), s.scene);
+            bail!(
+                "the run in {} is a {} run, not {scene}",
+                a.run.display(),
+                s.scene
+            );
         }
     }
     let c = s.counts;

@@ -22,11 +22,19 @@ fn smoke_preset_fills_every_cell_and_resumes() {
                 assert_eq!(c.status, "measured");
                 let n = c.counts.expect("counts");
                 assert!(n.episodes > 0);
-                assert_eq!(n.episodes, n.success + n.misidentified_task + n.control_failure);
+                assert_eq!(
+                    n.episodes,
+                    n.success + n.misidentified_task + n.control_failure
+                );
                 let p = c.success_percent.unwrap();
                 assert!((0.0..=100.0).contains(&p));
                 let run = out.path().join(c.run_dir.as_ref().unwrap());
-                for f in ["best.json", "learning_curve.png", "policy.safetensors", "eval/summary.json"] {
+                for f in [
+                    "best.json",
+                    "learning_curve.png",
+                    "policy.safetensors",
+                    "eval/summary.json",
+                ] {
                     assert!(run.join(f).exists(), "{scene}/{}: {f} missing", row.key);
                 }
                 // The recorded rollout decodes as a demo file, beside its GIF.

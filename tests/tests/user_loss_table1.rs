@@ -31,7 +31,12 @@ impl<B: Backend> AdaptationLoss<B> for FeatureEnergy {
 
 fn feature_energy<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
     Ok(Box::new(FeatureEnergy {
-        specs: vec![ParamSpec::new("weight", &[spec.feature_dim], false, Init::Ones)],
+        specs: vec![ParamSpec::new(
+            "weight",
+            &[spec.feature_dim],
+            false,
+            Init::Ones,
+        )],
     }))
 }
 
@@ -39,7 +44,11 @@ fn feature_energy<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<
 fn a_user_loss_runs_through_table1() {
     let mut losses = builtin_losses::<daml_pipeline::CpuBackend>();
     losses
-        .register("feature-energy", "user loss: weighted energy of f", feature_energy)
+        .register(
+            "feature-energy",
+            "user loss: weighted energy of f",
+            feature_energy,
+        )
         .unwrap();
     let config = Table1Config::preset("smoke")
         .unwrap()
@@ -52,7 +61,9 @@ fn a_user_loss_runs_through_table1() {
         progress: false,
     };
     let table = table1::run_with_losses(&config, &options, &losses).unwrap();
-    let cell = table.cell("pushing", "daml-feature-energy").expect("user-loss cell");
+    let cell = table
+        .cell("pushing", "daml-feature-energy")
+        .expect("user-loss cell");
     assert_eq!(cell.status, "measured");
     assert!(cell.counts.unwrap().episodes > 0);
     assert!(table.markdown().contains("DAML, feature-energy loss"));

@@ -15,8 +15,7 @@
 use std::path::{Path, PathBuf};
 
 use daml_core::{
-    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, MetaLearner, Registry, RobotDemo,
-    Sequence,
+    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, MetaLearner, Registry, RobotDemo, Sequence,
 };
 use daml_data::file::{dequantise, quantise};
 use daml_data::{
@@ -402,10 +401,7 @@ pub fn evaluate<B: PatchBackend>(
                 gif,
             });
             bar.inc(1);
-            bar.set_message(format!(
-                "{}/{} successes",
-                counts.success, counts.episodes
-            ));
+            bar.set_message(format!("{}/{} successes", counts.success, counts.episodes));
         }
     }
     bar.finish_and_clear();

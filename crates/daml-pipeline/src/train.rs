@@ -329,7 +329,13 @@ impl MetricsLog {
     }
 }
 
-fn record(iteration: u64, split: &str, s: &MetaStepStats, grad: Option<f64>, t: f64) -> MetricRecord {
+fn record(
+    iteration: u64,
+    split: &str,
+    s: &MetaStepStats,
+    grad: Option<f64>,
+    t: f64,
+) -> MetricRecord {
     MetricRecord {
         iteration,
         split: split.into(),
@@ -355,12 +361,16 @@ pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
     };
     let path = run_dir.join("learning_curve.png");
     // Log scale when every loss is positive (mixture-density losses can be negative).
-    let log_y = records.iter().all(|r| r.meta_loss > 0.0 || !r.meta_loss.is_finite());
+    let log_y = records
+        .iter()
+        .all(|r| r.meta_loss > 0.0 || !r.meta_loss.is_finite());
     let chart = daml_report::ChartConfig {
         log_y,
         title: format!(
             "meta-training: {}",
-            run_dir.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+            run_dir
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
         ),
         x_label: "iteration".into(),
         y_label: "meta-loss".into(),
@@ -386,15 +396,22 @@ pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
     let mut values = s.theta.values.clone();
     values.extend(s.psi.values.iter().cloned());
     let all = ParamValues { specs, values };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map_or_else(|| "policy".into(), |n| n.to_string_lossy().into_owned());
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map_or_else(|| "policy".into(), |n| n.to_string_lossy().into_owned());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let r = daml_nn::weights::save_safetensors(&all, &tmp).map_err(PipelineError::from).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|source| PipelineError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
-    });
+    let r = daml_nn::weights::save_safetensors(&all, &tmp)
+        .map_err(PipelineError::from)
+        .and_then(|()| {
+            std::fs::rename(&tmp, path).map_err(|source| PipelineError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+        });
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -525,7 +542,10 @@ pub fn train<B: PatchBackend>(
     } else {
         None
     };
-    let mut log = MetricsLog::open(&run_dir.join("metrics.jsonl"), resumed.as_ref().map(|_| start))?;
+    let mut log = MetricsLog::open(
+        &run_dir.join("metrics.jsonl"),
+        resumed.as_ref().map(|_| start),
+    )?;
     let clock = Instant::now();
     let save = |learner: &Daml<B>, iteration: u64, best: Option<BestModel>, path: &Path| {
         write_json(
@@ -568,18 +588,27 @@ pub fn train<B: PatchBackend>(
     let mut last_val = best.map(|b| b.val_loss);
     let mut batches = sampler.prefetch(Split::Train, start, 2);
     for it in start..config.iterations {
-        let batch = batches
-            .next()
-            .unwrap_or_else(|| Err(daml_data::DataError::Config("the batch sampler stopped".into())))?;
+        let batch = batches.next().unwrap_or_else(|| {
+            Err(daml_data::DataError::Config(
+                "the batch sampler stopped".into(),
+            ))
+        })?;
         let grads = match learner.meta_gradients(&batch) {
             Ok(g) => g,
             Err(daml_core::CoreError::NonFinite { what, value }) => {
                 bar.abandon();
                 let e = check_finite(it + 1, &MetaStepStats::default(), value, &ckpt_path);
                 return Err(match e {
-                    Err(PipelineError::NonFinite { iteration, checkpoint, .. }) => {
-                        PipelineError::NonFinite { iteration, what, value, checkpoint }
-                    }
+                    Err(PipelineError::NonFinite {
+                        iteration,
+                        checkpoint,
+                        ..
+                    }) => PipelineError::NonFinite {
+                        iteration,
+                        what,
+                        value,
+                        checkpoint,
+                    },
                     _ => PipelineError::Core(daml_core::CoreError::NonFinite { what, value }),
                 });
             }
@@ -600,12 +629,24 @@ pub fn train<B: PatchBackend>(
         }
         learner.apply(grads)?;
         let done = it + 1;
-        log.push(record(done, "train", &stats, Some(grad_norm), clock.elapsed().as_secs_f64()))?;
+        log.push(record(
+            done,
+            "train",
+            &stats,
+            Some(grad_norm),
+            clock.elapsed().as_secs_f64(),
+        ))?;
         last_train = Some(stats.meta_loss);
         if done % config.val_every == 0 || done == config.iterations {
             if let Some(vs) = &val_sampler {
                 let v = validation_loss(&learner, vs, config.val_batches)?;
-                log.push(record(done, "validation", &v, None, clock.elapsed().as_secs_f64()))?;
+                log.push(record(
+                    done,
+                    "validation",
+                    &v,
+                    None,
+                    clock.elapsed().as_secs_f64(),
+                ))?;
                 last_val = Some(v.meta_loss);
                 if best.is_none_or(|b| v.meta_loss < b.val_loss) {
                     best = Some(BestModel {
@@ -708,7 +749,14 @@ mod tests {
     }
 
     fn run(c: &TrainConfig, data: &Path, out: &Path, resume: bool) -> Result<TrainReport> {
-        train::<B>(c, data, out, opts(resume), &daml_losses::builtin_losses(), &Default::default())
+        train::<B>(
+            c,
+            data,
+            out,
+            opts(resume),
+            &daml_losses::builtin_losses(),
+            &Default::default(),
+        )
     }
 
     #[test]
@@ -767,7 +815,15 @@ mod tests {
         run(&tiny(2), &data, &tmp.path().join("b"), false).unwrap();
         let a = read_checkpoint(&tmp.path().join("a/checkpoint.json")).unwrap();
         let b = read_checkpoint(&tmp.path().join("b/checkpoint.json")).unwrap();
-        let d: f32 = a.learner.theta.values.iter().flatten().zip(b.learner.theta.values.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        let d: f32 = a
+            .learner
+            .theta
+            .values
+            .iter()
+            .flatten()
+            .zip(b.learner.theta.values.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
         assert_eq!(d, 0.0, "max diff {d}");
     }
 
@@ -786,7 +842,13 @@ mod tests {
         assert!(iteration > 1 && iteration <= 50);
         let ckpt = read_checkpoint(&out.join("checkpoint.json")).unwrap();
         assert_eq!(ckpt.iteration, iteration - 1);
-        assert!(ckpt.learner.theta.values.iter().flatten().all(|v| v.is_finite()));
+        assert!(ckpt
+            .learner
+            .theta
+            .values
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite()));
     }
 
     #[test]
@@ -796,7 +858,13 @@ mod tests {
         c.learner = "da-lstm".into();
         let e = run(&c, tmp.path(), &tmp.path().join("r"), false).unwrap_err();
         assert!(e.to_string().contains("da-lstm"), "{e}");
-        let e = run(&tiny(1), &tmp.path().join("missing"), &tmp.path().join("r"), false).unwrap_err();
+        let e = run(
+            &tiny(1),
+            &tmp.path().join("missing"),
+            &tmp.path().join("r"),
+            false,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("missing"), "{e}");
     }
 }

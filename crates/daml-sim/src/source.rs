@@ -109,14 +109,14 @@ impl SimSource {
             ));
         }
         if config.max_attempts == 0 {
-            return Err(SimError::InvalidConfig("max_attempts must be at least 1".into()));
+            return Err(SimError::InvalidConfig(
+                "max_attempts must be at least 1".into(),
+            ));
         }
-        let set = config.object_set.unwrap_or(
-            match (config.scene, kind) {
-                (SceneKind::Placing, RobotDemoKind::Kinesthetic) => ObjectSet::SawyerPlacing,
-                (s, _) => s.default_object_set(),
-            },
-        );
+        let set = config.object_set.unwrap_or(match (config.scene, kind) {
+            (SceneKind::Placing, RobotDemoKind::Kinesthetic) => ObjectSet::SawyerPlacing,
+            (s, _) => s.default_object_set(),
+        });
         Ok(SimSource { config, set, kind })
     }
 
@@ -192,7 +192,11 @@ impl SimSource {
         Err(SimError::UnknownName {
             kind: "task",
             name: id.into(),
-            expected: format!("a {} task of object set {:?}", self.config.scene.name(), self.set),
+            expected: format!(
+                "a {} task of object set {:?}",
+                self.config.scene.name(),
+                self.set
+            ),
         })
     }
 
@@ -230,7 +234,11 @@ impl SimSource {
         let robot = self.config.robot.as_str();
         let mut last = None;
         for attempt in 0..self.config.max_attempts {
-            let s = if attempt == 0 { seed } else { mix_seed(seed, u64::from(attempt)) };
+            let s = if attempt == 0 {
+                seed
+            } else {
+                mix_seed(seed, u64::from(attempt))
+            };
             let (mut demo, outcome) = match domain {
                 DataDomain::Robot => {
                     let (d, o) = record_robot_demo(task, robot, self.kind, &self.config.sim, s)?;
@@ -385,8 +393,10 @@ mod tests {
         generate(&src, &config, dir2.path()).unwrap();
         let a = std::fs::read(dir.path().join("manifest.json")).unwrap();
         let b = std::fs::read(dir2.path().join("manifest.json")).unwrap();
-        let (ma, mb): (serde_json::Value, serde_json::Value) =
-            (serde_json::from_slice(&a).unwrap(), serde_json::from_slice(&b).unwrap());
+        let (ma, mb): (serde_json::Value, serde_json::Value) = (
+            serde_json::from_slice(&a).unwrap(),
+            serde_json::from_slice(&b).unwrap(),
+        );
         assert_eq!(ma["demos"], mb["demos"], "demo hashes differ between runs");
     }
 }

@@ -217,8 +217,8 @@ impl Table1Config {
 
     /// Reads a preset file.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -234,7 +234,11 @@ impl Table1Config {
     pub fn only_scenes(mut self, scenes: &[String]) -> Result<Self> {
         for s in scenes {
             if !self.scenes.contains(s) {
-                bail!("scene '{s}' is not in preset {} ({})", self.preset, self.scenes.join(", "));
+                bail!(
+                    "scene '{s}' is not in preset {} ({})",
+                    self.preset,
+                    self.scenes.join(", ")
+                );
             }
         }
         self.scenes.retain(|s| scenes.contains(s));
@@ -261,7 +265,10 @@ impl Table1Config {
         }
         for s in &self.scenes {
             if !SCENES.contains(&s.as_str()) {
-                bail!("{origin}: scene '{s}' is not a Table 1 scene ({})", SCENES.join(", "));
+                bail!(
+                    "{origin}: scene '{s}' is not a Table 1 scene ({})",
+                    SCENES.join(", ")
+                );
             }
         }
         for k in self.scene.keys() {
@@ -273,9 +280,15 @@ impl Table1Config {
         for r in &self.rows {
             if !keys.insert(&r.key)
                 || r.key.is_empty()
-                || !r.key.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+                || !r
+                    .key
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
             {
-                bail!("{origin}: row key '{}' is empty, repeated or not a plain name", r.key);
+                bail!(
+                    "{origin}: row key '{}' is empty, repeated or not a plain name",
+                    r.key
+                );
             }
         }
         let empty = SceneOverrides::default();
@@ -391,9 +404,9 @@ impl Table1 {
                     .map_or_else(|| "paper: n/a".to_string(), |p| format!("paper {p:.1}%"));
                 let text = match self.cell(sc, key) {
                     Some(c) if c.status == "measured" => {
-                        let counts = c.counts.map_or_else(String::new, |n| {
-                            format!(" {}/{}", n.success, n.episodes)
-                        });
+                        let counts = c
+                            .counts
+                            .map_or_else(String::new, |n| format!(" {}/{}", n.success, n.episodes));
                         format!(
                             "{:.1}%{counts} ({paper})",
                             c.success_percent.unwrap_or(f64::NAN)
@@ -437,10 +450,7 @@ pub struct RunOptions {
 }
 
 fn fingerprint(plan: &CellPlan) -> Result<String> {
-    let bytes = serde_json::to_vec(&(
-        plan,
-        concat!("daml-sim ", env!("CARGO_PKG_VERSION")),
-    ))?;
+    let bytes = serde_json::to_vec(&(plan, concat!("daml-sim ", env!("CARGO_PKG_VERSION"))))?;
     let d = Sha256::digest(bytes);
     Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
 }
@@ -457,7 +467,12 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Generates (or completes) a scene's dataset; returns its directory.
-pub fn ensure_dataset(out: &Path, scene: &str, data: &DataConfig, progress: bool) -> Result<PathBuf> {
+pub fn ensure_dataset(
+    out: &Path,
+    scene: &str,
+    data: &DataConfig,
+    progress: bool,
+) -> Result<PathBuf> {
     let dir = data_dir(out, scene, data)?;
     let source = SimSource::new(SimSourceConfig {
         scene: SceneKind::parse(scene)?,
@@ -552,7 +567,13 @@ pub fn run_with_losses(
         let fp = fingerprint(plan)?;
         let cell_path = out.join("cells").join(format!("{name}.json"));
         let paper = paper_number(&plan.row.key, &plan.scene);
-        eprintln!("[{}/{}] {} / {}", i + 1, plans.len(), plan.scene, plan.row.label);
+        eprintln!(
+            "[{}/{}] {} / {}",
+            i + 1,
+            plans.len(),
+            plan.scene,
+            plan.row.label
+        );
         if !plan.implemented {
             table.cells.push(CellResult {
                 scene: plan.scene.clone(),
@@ -575,7 +596,10 @@ pub fn run_with_losses(
         if let Ok(bytes) = std::fs::read(&cell_path) {
             if let Ok(c) = serde_json::from_slice::<CellResult>(&bytes) {
                 if c.fingerprint == fp {
-                    eprintln!("  finished earlier: {:.1}%", c.success_percent.unwrap_or(f64::NAN));
+                    eprintln!(
+                        "  finished earlier: {:.1}%",
+                        c.success_percent.unwrap_or(f64::NAN)
+                    );
                     table.cells.push(c);
                     continue;
                 }
@@ -601,12 +625,20 @@ pub fn run_with_losses(
             "  trained {} iterations ({:.2} it/s){}",
             report.iterations,
             report.iterations_per_second,
-            report
-                .best
-                .map_or_else(String::new, |b| format!(", selected iteration {} (validation loss {:.4})", b.iteration, b.val_loss))
+            report.best.map_or_else(String::new, |b| format!(
+                ", selected iteration {} (validation loss {:.4})",
+                b.iteration, b.val_loss
+            ))
         );
-        let summary = evaluate(&run_dir, &plan.eval, None, options.progress, losses, &device)
-            .with_context(|| format!("evaluating {name}"))?;
+        let summary = evaluate(
+            &run_dir,
+            &plan.eval,
+            None,
+            options.progress,
+            losses,
+            &device,
+        )
+        .with_context(|| format!("evaluating {name}"))?;
         eprintln!(
             "  success {}/{} ({:.1}%; paper {})",
             summary.counts.success,
@@ -658,7 +690,10 @@ pub fn run_with_losses(
         write_atomic(&cell_path, &serde_json::to_vec_pretty(&cell)?)?;
         table.cells.push(cell);
     }
-    write_atomic(&out.join("table1.json"), &serde_json::to_vec_pretty(&table)?)?;
+    write_atomic(
+        &out.join("table1.json"),
+        &serde_json::to_vec_pretty(&table)?,
+    )?;
     write_atomic(&out.join("table1.md"), table.markdown().as_bytes())?;
     Ok(table)
 }
@@ -684,8 +719,14 @@ mod tests {
     fn scene_overrides_and_loss_swap_apply() {
         let c = Table1Config::preset("cpu").unwrap();
         let plans = c.plan("cpu").unwrap();
-        let placing = plans.iter().find(|p| p.scene == "placing" && p.implemented).unwrap();
-        let pushing = plans.iter().find(|p| p.scene == "pushing" && p.implemented).unwrap();
+        let placing = plans
+            .iter()
+            .find(|p| p.scene == "placing" && p.implemented)
+            .unwrap();
+        let pushing = plans
+            .iter()
+            .find(|p| p.scene == "pushing" && p.implemented)
+            .unwrap();
         assert_ne!(placing.train.daml.inner_lr, pushing.train.daml.inner_lr);
         let swapped = c.with_loss("bc");
         let plans = swapped.plan("swapped").unwrap();
@@ -702,7 +743,10 @@ mod tests {
         let e = format!("{:#}", Table1Config::parse(&typo, "typo.toml").unwrap_err());
         assert!(e.contains("typo.toml") && e.contains("iteratons"), "{e}");
         let bad_scene = base.replace("\"pushing\"", "\"juggling\"");
-        let e = format!("{:#}", Table1Config::parse(&bad_scene, "s.toml").unwrap_err());
+        let e = format!(
+            "{:#}",
+            Table1Config::parse(&bad_scene, "s.toml").unwrap_err()
+        );
         assert!(e.contains("juggling"), "{e}");
     }
 
