@@ -29,10 +29,9 @@ use daml_sim::{
     rollout, ActorSpec, Controller, Domain, Observation, OutcomeCounts, OutcomeKind, SceneKind,
     SimConfig, SimSource, SimSourceConfig, Split, World,
 };
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::io::{read_json, write_json};
+use crate::io::{progress_bar, read_json, write_json};
 use crate::train::{read_checkpoint, Checkpoint};
 use crate::{PipelineError, Result};
 
@@ -310,16 +309,11 @@ pub fn evaluate<B: PatchBackend>(
     })?;
 
     let total = tasks.len() as u64 * u64::from(config.trials);
-    let bar = if progress {
-        ProgressBar::new(total)
-    } else {
-        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden())
-    };
-    if let Ok(style) = ProgressStyle::with_template(
+    let bar = progress_bar(
+        total,
+        progress,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} episodes, ETA {eta} {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
+    );
     let mut counts = OutcomeCounts::default();
     let mut episodes = Vec::new();
     let mut gifs_left = config.gifs;

@@ -1,7 +1,8 @@
-//! Small file helpers: atomic JSON writes and reads that name the file on error.
+//! Small helpers: atomic JSON writes and reads that name the file on error, progress bars.
 
 use std::path::Path;
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{de::DeserializeOwned, Serialize};
 
 use crate::{PipelineError, Result};
@@ -26,4 +27,17 @@ pub(crate) fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
         path: path.to_path_buf(),
         reason: format!("not a valid file of this kind: {e}"),
     })
+}
+
+/// A progress bar of `len` steps on stderr (hidden unless `show`) with `template`.
+pub(crate) fn progress_bar(len: u64, show: bool, template: &str) -> ProgressBar {
+    let bar = if show {
+        ProgressBar::new(len)
+    } else {
+        ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden())
+    };
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
 }

@@ -24,10 +24,9 @@ use daml_data::{
 use daml_learners::{Daml, DamlConfig, DamlState};
 use daml_losses::LossConstructor;
 use daml_nn::{AuxPose, PatchBackend, PolicyConfig};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::io::{read_json, write_json};
+use crate::io::{progress_bar, read_json, write_json};
 use crate::{PipelineError, Result};
 
 /// Settings of a meta-training run. Every field has a default, so a config names only what it
@@ -221,6 +220,20 @@ fn file_sha256(path: &Path) -> Result<String> {
     Ok(daml_data::hash::sha256_file(path)?.0)
 }
 
+/// The error of a non-finite `what` at `iteration`, naming the last good checkpoint.
+fn non_finite(iteration: u64, what: &str, value: f64, ckpt: &Path) -> PipelineError {
+    PipelineError::NonFinite {
+        iteration,
+        what: what.into(),
+        value,
+        checkpoint: if ckpt.exists() {
+            ckpt.display().to_string()
+        } else {
+            "none: no checkpoint was written yet".into()
+        },
+    }
+}
+
 fn check_finite(iteration: u64, stats: &MetaStepStats, grad_norm: f64, ckpt: &Path) -> Result<()> {
     for (what, v) in [
         ("meta-loss", stats.meta_loss),
@@ -230,16 +243,7 @@ fn check_finite(iteration: u64, stats: &MetaStepStats, grad_norm: f64, ckpt: &Pa
         ("meta-gradient norm", grad_norm),
     ] {
         if !v.is_finite() {
-            return Err(PipelineError::NonFinite {
-                iteration,
-                what: what.into(),
-                value: v,
-                checkpoint: if ckpt.exists() {
-                    ckpt.display().to_string()
-                } else {
-                    "none: no checkpoint was written yet".into()
-                },
-            });
+            return Err(non_finite(iteration, what, v, ckpt));
         }
     }
     Ok(())
@@ -572,16 +576,11 @@ pub fn train<B: PatchBackend>(
     }
 
     let todo = config.iterations.saturating_sub(start);
-    let bar = if options.progress {
-        ProgressBar::new(config.iterations)
-    } else {
-        ProgressBar::with_draw_target(Some(config.iterations), ProgressDrawTarget::hidden())
-    };
-    if let Ok(style) = ProgressStyle::with_template(
+    let bar = progress_bar(
+        config.iterations,
+        options.progress,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} it, {per_sec}, ETA {eta} {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
+    );
     bar.set_position(start);
     bar.reset_eta();
     let mut last_train = None;
@@ -597,20 +596,7 @@ pub fn train<B: PatchBackend>(
             Ok(g) => g,
             Err(daml_core::CoreError::NonFinite { what, value }) => {
                 bar.abandon();
-                let e = check_finite(it + 1, &MetaStepStats::default(), value, &ckpt_path);
-                return Err(match e {
-                    Err(PipelineError::NonFinite {
-                        iteration,
-                        checkpoint,
-                        ..
-                    }) => PipelineError::NonFinite {
-                        iteration,
-                        what,
-                        value,
-                        checkpoint,
-                    },
-                    _ => PipelineError::Core(daml_core::CoreError::NonFinite { what, value }),
-                });
+                return Err(non_finite(it + 1, &what, value, &ckpt_path));
             }
             Err(e) => return Err(e.into()),
         };
