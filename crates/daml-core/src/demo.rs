@@ -514,7 +514,8 @@ pub fn robot_observations<B: Backend>(demos: &[&RobotDemo], device: &B::Device) 
     }
 }
 
-/// Stacks the supervision of robot demos: actions `[N, T, A]`, gripper `[N, T, 1]`, poses `[N, 9]`.
+/// Stacks the supervision of robot demos: actions `[N, T, A]`, gripper `[N, T, 1]`, final and
+/// contact poses `[N, 9]`.
 pub fn robot_targets<B: Backend>(demos: &[&RobotDemo], device: &B::Device) -> Targets<B> {
     let n = demos.len();
     let t = demos[0].frames.t;
@@ -529,23 +530,26 @@ pub fn robot_targets<B: Backend>(demos: &[&RobotDemo], device: &B::Device) -> Ta
         Some(Tensor::from_data(TensorData::new(data, [n, t, 1]), device))
     };
     let pose = |v: Vec<f32>, dim: usize| Tensor::from_data(TensorData::new(v, [n, dim]), device);
-    let mut poses = vec![pose(
-        demos
-            .iter()
-            .flat_map(|d| d.final_pose.iter().copied())
-            .collect(),
-        demos[0].final_pose.len(),
-    )];
-    if let Some(c) = &demos[0].contact_pose {
+    let final_pose = (!demos[0].final_pose.is_empty()).then(|| {
+        pose(
+            demos
+                .iter()
+                .flat_map(|d| d.final_pose.iter().copied())
+                .collect(),
+            demos[0].final_pose.len(),
+        )
+    });
+    let contact_pose = demos[0].contact_pose.as_ref().map(|c| {
         let data: Vec<f32> = demos
             .iter()
             .flat_map(|d| d.contact_pose.clone().unwrap_or_else(|| vec![0.0; c.len()]))
             .collect();
-        poses.push(pose(data, c.len()));
-    }
+        pose(data, c.len())
+    });
     Targets {
         actions: stack_sequences(&actions, device),
         gripper,
-        poses,
+        final_pose,
+        contact_pose,
     }
 }

@@ -24,7 +24,7 @@ pub struct Action {
     pub command: Vec<f32>,
     /// Close the gripper, where the policy has a gripper head.
     pub gripper_close: Option<bool>,
-    /// Predicted gripper poses (final first, then contact), where the policy has them.
+    /// Predicted gripper poses, in the order of the policy's [`crate::Policy::aux_poses`].
     pub poses: Vec<Vec<f32>>,
 }
 

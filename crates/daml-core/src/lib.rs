@@ -35,7 +35,7 @@ pub use error::{CoreError, Result};
 pub use learner::{Action, AdaptedPolicy, MetaLearner, MetaStepStats};
 pub use loss::{AdaptationLoss, LossInput};
 pub use params::{Init, ParamSet, ParamSpec, ParamValues};
-pub use policy::{ActionDistribution, Observations, Policy, PolicyOutput, Targets};
+pub use policy::{ActionDistribution, AuxPose, Observations, Policy, PolicyOutput, Targets};
 pub use registry::Registry;
 
 /// The burn tensor API re-exported, so plugin crates agree on one version.

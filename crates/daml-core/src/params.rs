@@ -24,6 +24,11 @@ pub enum Init {
     Zeros,
     /// All ones.
     Ones,
+    /// Every element set to one value.
+    Constant {
+        /// The value.
+        value: f32,
+    },
     /// Normal with the given standard deviation.
     Normal {
         /// Standard deviation.
@@ -86,6 +91,7 @@ impl ParamValues {
                 match s.init {
                     Init::Zeros => vec![0.0; n],
                     Init::Ones => vec![1.0; n],
+                    Init::Constant { value } => vec![value; n],
                     Init::Normal { std } => {
                         (0..n).map(|_| std * standard_normal(&mut rng)).collect()
                     }

@@ -5,7 +5,20 @@
 
 use burn_tensor::{backend::Backend, Tensor};
 
+use serde::{Deserialize, Serialize};
+
 use crate::{ParamSet, ParamSpec, Result};
+
+/// Auxiliary gripper poses a policy may predict from its feature points (supervised in the
+/// meta-objective only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AuxPose {
+    /// Pose at the end of the demo (placing, pick-and-place).
+    Final,
+    /// Pose when the gripper first contacts the object (pushing, pick-and-place).
+    Contact,
+}
 
 /// Observations of `N` demos of `T` steps.
 #[derive(Debug, Clone)]
@@ -56,7 +69,8 @@ pub struct PolicyOutput<B: Backend> {
     pub action: ActionDistribution<B>,
     /// Gripper close logit `[N, T, 1]`, where the policy has a gripper head.
     pub gripper_logit: Option<Tensor<B, 3>>,
-    /// Auxiliary gripper-pose predictions `[N, T, P]` (final pose first, then contact pose).
+    /// Auxiliary gripper-pose predictions `[N, T, P]`, in the order of
+    /// [`Policy::aux_poses`].
     pub poses: Vec<Tensor<B, 3>>,
 }
 
@@ -67,8 +81,20 @@ pub struct Targets<B: Backend> {
     pub actions: Tensor<B, 3>,
     /// Gripper command `[N, T, 1]` (1 = close), where recorded.
     pub gripper: Option<Tensor<B, 3>>,
-    /// Gripper poses `[N, P]` in the order of [`PolicyOutput::poses`].
-    pub poses: Vec<Tensor<B, 2>>,
+    /// Gripper pose at the end of each demo `[N, P]`.
+    pub final_pose: Option<Tensor<B, 2>>,
+    /// Gripper pose when it first contacted the object `[N, P]`, where the demos record one.
+    pub contact_pose: Option<Tensor<B, 2>>,
+}
+
+impl<B: Backend> Targets<B> {
+    /// The target of one kind of auxiliary pose, where the demos have it.
+    pub fn pose(&self, kind: AuxPose) -> Option<&Tensor<B, 2>> {
+        match kind {
+            AuxPose::Final => self.final_pose.as_ref(),
+            AuxPose::Contact => self.contact_pose.as_ref(),
+        }
+    }
 }
 
 /// A policy written functionally: the architecture lives in `self`, the parameters are
@@ -91,12 +117,25 @@ pub trait Policy<B: Backend> {
         targets: &Targets<B>,
     ) -> Tensor<B, 1>;
 
-    /// Auxiliary pose loss per demo `[N]` (zero-sized policies return zeros). Part of the
-    /// meta-objective only; never used by the inner step.
+    /// The auxiliary poses this policy predicts, in the order of [`PolicyOutput::poses`]
+    /// (default none).
+    fn aux_poses(&self) -> &[AuxPose] {
+        &[]
+    }
+
+    /// Auxiliary pose loss per demo `[N]`: squared error of each prediction in
+    /// [`PolicyOutput::poses`] against the target of its kind (a kind the demos lack adds
+    /// nothing; the learner checks batches beforehand). Part of the meta-objective only;
+    /// never used by the inner step.
     fn auxiliary_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1> {
         let [n, ..] = output.hidden.dims();
         let mut total = Tensor::zeros([n], &output.hidden.device());
-        for (pred, target) in output.poses.iter().zip(&targets.poses) {
+        let pairs = output
+            .poses
+            .iter()
+            .zip(self.aux_poses())
+            .filter_map(|(pred, kind)| targets.pose(*kind).map(|t| (pred, t)));
+        for (pred, target) in pairs {
             let [_, t, p] = pred.dims();
             let target: Tensor<B, 3> = target.clone().reshape([n, 1, p]);
             let err = (pred.clone() - target)

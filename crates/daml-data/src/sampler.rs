@@ -27,7 +27,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::augment::ColourAugmentation;
+use crate::augment::{shift_hsv, ColourAugmentation};
 use crate::file::{decode_demo, StoredDemo};
 use crate::hash::sha256_hex;
 use crate::manifest::{Manifest, ManifestDemo};
@@ -366,10 +366,18 @@ pub struct SamplerConfig {
     pub inner: InnerDemo,
     /// Human domains the inner demo may come from (default empty: any in the dataset).
     pub human_domains: Vec<Domain>,
-    /// Colour augmentation of training batches (default ±0.3 on H, S and V; `null`: none).
+    /// Colour augmentation of training batches (default none, as in the paper's Table 1; the
+    /// paper adds noise to the lighting (value) of the human demos for Table 2 and to hue,
+    /// saturation and value for the Sawyer experiment). One draw per task is applied to both
+    /// its demos, so the target's colour in the human video still names the robot's target.
     pub augmentation: Option<ColourAugmentation>,
     /// Normalise robot states with training-split statistics (default true).
     pub normalize_states: bool,
+    /// Always include the first time step in the outer (robot) demo's frames (default
+    /// false). The expert commits to its target in the first steps; after that the arm's own
+    /// position tells where it is going, so random frames rarely show the decision that only
+    /// the inner video can inform (the copycat shortcut of behavioural cloning).
+    pub include_first_step: bool,
     /// Seed of the sampler (default 0).
     pub seed: u64,
 }
@@ -381,8 +389,9 @@ impl Default for SamplerConfig {
             frames: 40,
             inner: InnerDemo::Human,
             human_domains: Vec::new(),
-            augmentation: Some(ColourAugmentation::default()),
+            augmentation: None,
             normalize_states: true,
+            include_first_step: false,
             seed: 0,
         }
     }
@@ -400,6 +409,21 @@ pub fn sample_frame_indices(len: usize, t: usize, rng: &mut impl Rng) -> Vec<usi
         v
     };
     idx.sort_unstable();
+    idx
+}
+
+/// Like [`sample_frame_indices`], but the first index is always step 0 (the other `t - 1`
+/// are drawn from the steps after it).
+pub fn sample_frame_indices_from_start(len: usize, t: usize, rng: &mut impl Rng) -> Vec<usize> {
+    if len <= 1 || t <= 1 {
+        return vec![0; t];
+    }
+    let mut idx = vec![0];
+    idx.extend(
+        sample_frame_indices(len - 1, t - 1, rng)
+            .into_iter()
+            .map(|i| i + 1),
+    );
     idx
 }
 
@@ -544,18 +568,21 @@ impl MetaBatchSampler {
         &self,
         demo: &StoredDemo,
         rng: &mut ChaCha8Rng,
-        aug_rng: &mut ChaCha8Rng,
-        augment: Option<ColourAugmentation>,
+        colour: Option<[f32; 3]>,
     ) -> Result<RobotDemo> {
-        let idx = sample_frame_indices(demo.len(), self.config.frames, rng);
+        let idx = if self.config.include_first_step {
+            sample_frame_indices_from_start(demo.len(), self.config.frames, rng)
+        } else {
+            sample_frame_indices(demo.len(), self.config.frames, rng)
+        };
         let Demo::Robot(mut r) = demo.select(&idx) else {
             return Err(DataError::Dataset {
                 path: self.dataset.root.clone(),
                 reason: "a robot-domain file holds a human demo".into(),
             });
         };
-        if let Some(a) = augment {
-            a.apply(&mut r.frames, aug_rng);
+        if let Some(delta) = colour {
+            shift_hsv(&mut r.frames, delta);
         }
         if let Some(norm) = &self.normalization {
             norm.apply(&mut r.states)?;
@@ -570,10 +597,20 @@ impl MetaBatchSampler {
         augment: Option<ColourAugmentation>,
     ) -> Result<TaskDemos> {
         // Demo and step choices use one stream, colour noise another: switching augmentation
-        // on or off does not change which demos and steps are picked.
+        // on or off does not change which demos and steps are picked. Hue and saturation are
+        // drawn once per task (the same objects look alike in both demos, so the target's
+        // colour in the inner video still names the outer demo's target); value (lighting) is
+        // drawn per demo.
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut aug_rng = ChaCha8Rng::seed_from_u64(seed);
         aug_rng.set_stream(1);
+        let task_colour = augment.map(|a| a.draw(&mut aug_rng));
+        let mut colour = || {
+            task_colour.zip(augment).map(|([dh, ds, _], a)| {
+                let [_, _, dv] = a.draw(&mut aug_rng);
+                [dh, ds, dv]
+            })
+        };
         match self.config.inner {
             InnerDemo::Human => {
                 let humans = self.human_choices(task);
@@ -589,11 +626,10 @@ impl MetaBatchSampler {
                         meta: d.meta,
                     },
                 };
-                if let Some(a) = augment {
-                    a.apply(&mut human.frames, &mut aug_rng);
+                if let Some(delta) = colour() {
+                    shift_hsv(&mut human.frames, delta);
                 }
-                let robot =
-                    self.robot_steps(&*self.dataset.demo(r)?, &mut rng, &mut aug_rng, augment)?;
+                let robot = self.robot_steps(&*self.dataset.demo(r)?, &mut rng, colour())?;
                 Ok(TaskDemos {
                     task: task.task.clone(),
                     human,
@@ -606,14 +642,12 @@ impl MetaBatchSampler {
                 let inner = self.robot_steps(
                     &*self.dataset.demo(task.robot[pair[0]])?,
                     &mut rng,
-                    &mut aug_rng,
-                    augment,
+                    colour(),
                 )?;
                 let robot = self.robot_steps(
                     &*self.dataset.demo(task.robot[pair[1]])?,
                     &mut rng,
-                    &mut aug_rng,
-                    augment,
+                    colour(),
                 )?;
                 let human = HumanDemo {
                     frames: inner.frames.clone(),

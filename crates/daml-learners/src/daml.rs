@@ -52,6 +52,13 @@ pub struct DamlConfig {
     pub inner_grad_clip: Option<f32>,
     /// Weight of the auxiliary gripper-pose loss in the meta-objective.
     pub aux_weight: f32,
+    /// Supervise the auxiliary poses on the first frame of each outer demo only (default
+    /// false: every frame). With the sampler's `include_first_step`, that frame is the
+    /// demo's first step, where the arm has not moved yet: the pose head must then locate
+    /// the target from what the adaptation made of the video, as the Sawyer experiment
+    /// predicts the final pose from the first image. On later frames the arm's own position
+    /// gives the pose away.
+    pub aux_first_frame_only: bool,
     /// Keep psi at its initial value (an ablation: only theta is meta-learned).
     pub freeze_loss: bool,
     /// The outer optimiser.
@@ -70,6 +77,7 @@ impl Default for DamlConfig {
             learn_inner_lr: false,
             inner_grad_clip: Some(30.0),
             aux_weight: 1.0,
+            aux_first_frame_only: false,
             freeze_loss: false,
             adam: AdamConfig::default(),
             seed: 0,
@@ -192,7 +200,8 @@ where
     let targets_ab = targets.map(|t| Targets {
         actions: Tensor::from_inner(t.actions.clone()),
         gripper: t.gripper.clone().map(Tensor::from_inner),
-        poses: t.poses.iter().cloned().map(Tensor::from_inner).collect(),
+        final_pose: t.final_pose.clone().map(Tensor::from_inner),
+        contact_pose: t.contact_pose.clone().map(Tensor::from_inner),
     });
     let psi_ab = psi.map(|_, t| Tensor::<AB, 2>::from_inner(t));
     let specs = theta.specs().clone();
@@ -434,8 +443,11 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     {
         let obs = batch.robot_observations::<BB>(&self.device);
         let targets = batch.robot_targets::<BB>(&self.device);
-        let out = self.policy.forward(phi, &obs);
+        let mut out = self.policy.forward(phi, &obs);
         let bc = self.policy.behaviour_cloning_loss(&out, &targets).mean();
+        if self.config.aux_first_frame_only {
+            out.poses = out.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
+        }
         let aux = self.policy.auxiliary_loss(&out, &targets).mean();
         let meta = bc.clone() + aux.clone().mul_scalar(self.config.aux_weight);
         (meta, bc, aux)

@@ -53,15 +53,7 @@ pub enum RegressionLoss {
     L1L2,
 }
 
-/// Auxiliary gripper poses predicted linearly from the feature points.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AuxPose {
-    /// Pose at the end of the demo (placing, pick-and-place).
-    Final,
-    /// Pose when the gripper first contacts the object (pushing, pick-and-place).
-    Contact,
-}
+pub use daml_core::AuxPose;
 
 /// The policy architecture. Defaults are the `small` CPU preset of
 /// `shared/reference/README.md`.
@@ -101,6 +93,28 @@ pub struct PolicyConfig {
     /// Optional safetensors file with `conv.0.weight` `[filters, 3, k, k]` (and optionally
     /// `conv.0.bias`) for the first conv layer, in place of the paper's VGG-19 weights.
     pub first_conv_weights: Option<PathBuf>,
+    /// A learned inverse temperature of the spatial soft-argmax, starting at this value
+    /// (`soft_argmax.log_scale`, meta-trained, not adapted). TensorFlow's `spatial_softmax`,
+    /// which the MIL code uses, learns one: after layer norm the activations are O(1), so at
+    /// a fixed temperature of 1 the softmax spreads most of its mass over the background
+    /// and the feature points sit near the image centre. Default none: fixed at 1, as in
+    /// the JAX reference.
+    pub soft_argmax_scale: Option<f32>,
+    /// How the first conv layer starts (default `random`; `colour_opponent`: the procedural
+    /// stand-in for the paper's VGG-19 initialisation, see `colour_filters`). A
+    /// `first_conv_weights` file, when given, replaces either.
+    pub first_conv_init: FirstConvInit,
+}
+
+/// The starting point of the first conv layer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FirstConvInit {
+    /// He-normal random weights, like every other layer.
+    #[default]
+    Random,
+    /// Hue-tuned colour-opponent filters and luminance edges (RGB stream only).
+    ColourOpponent,
 }
 
 impl Default for PolicyConfig {
@@ -139,6 +153,8 @@ impl Default for PolicyConfig {
             aux_poses: Vec::new(),
             pose_dim: 9,
             first_conv_weights: None,
+            soft_argmax_scale: None,
+            first_conv_init: FirstConvInit::Random,
         }
     }
 }
@@ -235,6 +251,11 @@ impl PolicyConfig {
                 return bad(format!(
                     "conv[{i}]: filters and stride must be positive and the kernel odd, got {c:?}"
                 ));
+            }
+        }
+        if let Some(scale) = self.soft_argmax_scale {
+            if !(scale.is_finite() && scale > 0.0) {
+                return bad(format!("soft_argmax_scale must be positive, got {scale}"));
             }
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {

@@ -6,13 +6,16 @@
 //! slow `conv_transpose2d` by expressing convolution as strided slices and a matmul, whose
 //! gradients are again slices and matmuls (second-order safe and fast).
 
+pub mod colour_filters;
 mod config;
 pub mod ops;
 pub mod patches;
 mod policy;
 pub mod weights;
 
-pub use config::{ActionHeadConfig, AuxPose, ConvLayerConfig, PolicyConfig, RegressionLoss};
+pub use config::{
+    ActionHeadConfig, AuxPose, ConvLayerConfig, FirstConvInit, PolicyConfig, RegressionLoss,
+};
 pub use patches::{PatchBackend, PatchSpec};
 pub use policy::{most_probable_sample, ConvPolicy};
 

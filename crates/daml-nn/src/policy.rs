@@ -59,6 +59,7 @@ pub struct ConvPolicy {
     conv: Vec<ConvIdx>,
     depth: Option<ConvIdx>,
     bias_transform: Option<usize>,
+    soft_argmax_scale: Option<usize>,
     poses: Vec<(usize, usize)>,
     fc: Vec<(usize, usize)>,
     head: HeadIdx,
@@ -146,6 +147,14 @@ impl ConvPolicy {
             }
         }
         let f = config.feature_dim();
+        let soft_argmax_scale = config.soft_argmax_scale.map(|scale| {
+            s.push(
+                "soft_argmax.log_scale".into(),
+                &[1],
+                false,
+                Init::Constant { value: scale.ln() },
+            )
+        });
         let bias_transform = (config.bias_transform_dim > 0).then(|| {
             s.push(
                 "bias_transform".into(),
@@ -196,6 +205,7 @@ impl ConvPolicy {
             conv,
             depth,
             bias_transform,
+            soft_argmax_scale,
             poses,
             fc,
             head,
@@ -217,6 +227,12 @@ impl ConvPolicy {
     /// `first_conv_weights` when configured.
     pub fn init_values(&self, seed: u64) -> Result<ParamValues, NnError> {
         let mut values = ParamValues::init(&self.specs, seed);
+        if self.config.first_conv_init == crate::FirstConvInit::ColourOpponent {
+            let layer = &self.config.conv[0];
+            let i = self.conv[0].weight;
+            values.values[i] =
+                crate::colour_filters::colour_opponent_bank(layer.filters, layer.kernel);
+        }
         if let Some(path) = &self.config.first_conv_weights {
             crate::weights::load_first_conv(path, &mut values)?;
         }
@@ -261,6 +277,10 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
         &self.specs
     }
 
+    fn aux_poses(&self) -> &[AuxPose] {
+        &self.config.aux_poses
+    }
+
     fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B> {
         let (n, t) = obs.batch_dims();
         let mut x = obs.rgb.clone().permute([0, 2, 1, 3, 4]);
@@ -272,6 +292,9 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                     x = Tensor::cat(vec![x, dx], 1);
                 }
             }
+        }
+        if let Some(i) = self.soft_argmax_scale {
+            x = x * params.tensors()[i].clone().exp().reshape([1, 1, 1, 1, 1]);
         }
         let features = spatial_soft_argmax(x);
         let poses: Vec<Tensor<B, 3>> = self

@@ -29,8 +29,8 @@ pub mod train;
 pub use error::{PipelineError, Result};
 pub use eval::{evaluate, EpisodeResult, EvalConfig, EvalSummary};
 pub use train::{
-    export_safetensors, fit_policy_to_dataset, read_checkpoint, train, Checkpoint, MetricRecord,
-    TrainConfig, TrainReport,
+    export_safetensors, fit_policy_to_dataset, read_checkpoint, train, BestModel, Checkpoint,
+    Identification, MetricRecord, ModelSelection, TrainConfig, TrainReport,
 };
 
 /// The CPU backend every pipeline run uses (DAML wraps it in two autodiff layers).

@@ -17,7 +17,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use daml_core::burn_tensor::ElementConversion;
-use daml_core::{MetaLearner, MetaStepStats, ParamSpec, ParamValues, Registry};
+use daml_core::{
+    MetaBatch, MetaLearner, MetaStepStats, ParamSpec, ParamValues, Registry, TaskDemos,
+};
 use daml_data::{
     Dataset, DatasetOptions, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
 };
@@ -48,6 +50,8 @@ pub struct TrainConfig {
     pub val_batches: u64,
     /// Write a checkpoint every this many iterations (default 100; also at the end).
     pub checkpoint_every: u64,
+    /// How the selected model is chosen (default `identification`; `loss`: the paper's).
+    pub select_by: ModelSelection,
     /// Set the image size, depth, state, action and gripper dimensions of the policy from the
     /// dataset (default true).
     pub fit_policy_to_data: bool,
@@ -67,6 +71,7 @@ impl Default for TrainConfig {
             val_every: 100,
             val_batches: 4,
             checkpoint_every: 100,
+            select_by: ModelSelection::default(),
             fit_policy_to_data: true,
             seed: 0,
             dataset: DatasetOptions::default(),
@@ -138,6 +143,33 @@ pub struct BestModel {
     pub iteration: u64,
     /// Its mean validation meta-loss.
     pub val_loss: f64,
+    /// Its validation task-identification accuracy, where measured.
+    #[serde(default)]
+    pub id_accuracy: Option<f64>,
+}
+
+/// How the model kept in `best.json` is chosen among the validated ones.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelSelection {
+    /// Lowest validation meta-loss (the paper's rule).
+    Loss,
+    /// Highest task-identification accuracy on the validation tasks (own demo against
+    /// another task's demo), ties broken by the lower validation meta-loss (default: the
+    /// teacher-forced loss hardly measures whether the task was read from the video).
+    #[default]
+    Identification,
+}
+
+impl ModelSelection {
+    /// Whether `candidate` should replace `best`.
+    pub fn prefers(self, candidate: &BestModel, best: &BestModel) -> bool {
+        let by_loss = candidate.val_loss < best.val_loss;
+        match (self, candidate.id_accuracy, best.id_accuracy) {
+            (ModelSelection::Identification, Some(c), Some(b)) if c != b => c > b,
+            _ => by_loss,
+        }
+    }
 }
 
 /// Everything needed to resume a run or use its model.
@@ -180,6 +212,9 @@ pub struct MetricRecord {
     pub grad_norm: Option<f64>,
     /// Seconds since this process started the run.
     pub elapsed_s: f64,
+    /// Task identification (validation records with at least two tasks per batch).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identification: Option<Identification>,
 }
 
 /// What a run did.
@@ -341,6 +376,7 @@ fn record(
     t: f64,
 ) -> MetricRecord {
     MetricRecord {
+        identification: None,
         iteration,
         split: split.into(),
         meta_loss: s.meta_loss,
@@ -352,39 +388,65 @@ fn record(
     }
 }
 
-/// Writes the learning-curve PNG of a run from its metrics.
+/// Writes the learning-curve PNG of a run from its metrics (`learning_curve.png`: train and
+/// validation meta-loss, and the validation meta-loss after adapting on another task's
+/// demo), and where identification was measured `identification_curve.png` (the share of
+/// validation tasks whose own demo scores better than another task's demo). Returns the
+/// learning curve's path.
 pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
     let records = read_metrics(&run_dir.join("metrics.jsonl"))?;
-    let series = |split: &str, name: &str| daml_report::Series {
-        name: name.into(),
-        points: records
-            .iter()
-            .filter(|r| r.split == split)
-            .map(|r| (r.iteration as f64, r.meta_loss))
-            .collect(),
+    let series = |split: &str, name: &str, value: &dyn Fn(&MetricRecord) -> Option<f64>| {
+        daml_report::Series {
+            name: name.into(),
+            points: records
+                .iter()
+                .filter(|r| r.split == split)
+                .filter_map(|r| value(r).map(|v| (r.iteration as f64, v)))
+                .collect(),
+        }
     };
+    let run_name = run_dir
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let path = run_dir.join("learning_curve.png");
     // Log scale when every loss is positive (mixture-density losses can be negative).
-    let log_y = records
-        .iter()
-        .all(|r| r.meta_loss > 0.0 || !r.meta_loss.is_finite());
+    let log_y = records.iter().all(|r| {
+        (r.meta_loss > 0.0 || !r.meta_loss.is_finite())
+            && r.identification.is_none_or(|i| i.shuffled_loss > 0.0)
+    });
     let chart = daml_report::ChartConfig {
         log_y,
-        title: format!(
-            "meta-training: {}",
-            run_dir
-                .file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-        ),
+        title: format!("meta-training: {run_name}"),
         x_label: "iteration".into(),
         y_label: "meta-loss".into(),
         ..Default::default()
     };
-    daml_report::write_line_chart(
-        &path,
-        &chart,
-        &[series("train", "train"), series("validation", "validation")],
-    )?;
+    let meta = |r: &MetricRecord| Some(r.meta_loss);
+    let shuffled = |r: &MetricRecord| r.identification.map(|i| i.shuffled_loss);
+    let mut curves = vec![
+        series("train", "train", &meta),
+        series("validation", "validation", &meta),
+    ];
+    let other = series("validation", "validation, other task's demo", &shuffled);
+    if !other.points.is_empty() {
+        curves.push(other);
+    }
+    daml_report::write_line_chart(&path, &chart, &curves)?;
+    let accuracy = |r: &MetricRecord| r.identification.map(|i| 100.0 * i.accuracy);
+    let id = series(
+        "validation",
+        "own demo beats another task's demo",
+        &accuracy,
+    );
+    if !id.points.is_empty() {
+        let chart = daml_report::ChartConfig {
+            title: format!("task identification: {run_name}"),
+            x_label: "iteration".into(),
+            y_label: "validation tasks (%)".into(),
+            ..Default::default()
+        };
+        daml_report::write_line_chart(&run_dir.join("identification_curve.png"), &chart, &[id])?;
+    }
     Ok(path)
 }
 
@@ -422,27 +484,85 @@ pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
     r
 }
 
-fn validation_loss<B: PatchBackend>(
+/// Validation of the current model: the mean meta-loss statistics, and how well the
+/// adaptation identifies the task from the inner video.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Validation {
+    stats: MetaStepStats,
+    id: Option<Identification>,
+}
+
+/// Task identification on the validation batches: every task's robot demo is scored once
+/// after adapting on its own human demo (`matched`) and once after adapting on the human demo
+/// of the next task of the batch (`shuffled`). A model that ignores the video scores both the
+/// same; one that reads it scores its own demo better.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Identification {
+    /// Fraction of validation tasks whose own demo gives the lower meta-loss.
+    pub accuracy: f64,
+    /// Mean meta-loss after adapting on the task's own demo.
+    pub matched_loss: f64,
+    /// Mean meta-loss after adapting on another task's demo.
+    pub shuffled_loss: f64,
+}
+
+fn add_stats(sum: &mut MetaStepStats, s: &MetaStepStats) {
+    sum.meta_loss += s.meta_loss;
+    sum.bc_loss += s.bc_loss;
+    sum.aux_loss += s.aux_loss;
+    sum.inner_loss += s.inner_loss;
+}
+
+fn validate_model<B: PatchBackend>(
     learner: &Daml<B>,
     sampler: &MetaBatchSampler,
     batches: u64,
-) -> Result<MetaStepStats> {
+) -> Result<Validation> {
     let mut sum = MetaStepStats::default();
+    let (mut wins, mut matched, mut shuffled, mut compared) = (0usize, 0.0, 0.0, 0usize);
     for i in 0..batches {
         let batch = sampler.sample(Split::Validation, i)?;
-        let s = learner.evaluate(&batch)?;
-        sum.meta_loss += s.meta_loss;
-        sum.bc_loss += s.bc_loss;
-        sum.aux_loss += s.aux_loss;
-        sum.inner_loss += s.inner_loss;
+        add_stats(&mut sum, &learner.evaluate(&batch)?);
+        let n = batch.tasks.len();
+        if n < 2 {
+            continue;
+        }
+        for (k, task) in batch.tasks.iter().enumerate() {
+            let own = MetaBatch {
+                tasks: vec![task.clone()],
+            };
+            let other = &batch.tasks[(k + 1) % n];
+            let swapped = MetaBatch {
+                tasks: vec![TaskDemos {
+                    human: other.human.clone(),
+                    inner_actions: other.inner_actions.clone(),
+                    ..task.clone()
+                }],
+            };
+            let m = learner.evaluate(&own)?.meta_loss;
+            let s = learner.evaluate(&swapped)?.meta_loss;
+            wins += usize::from(m < s);
+            matched += m;
+            shuffled += s;
+            compared += 1;
+        }
     }
     let n = batches as f64;
-    Ok(MetaStepStats {
+    let stats = MetaStepStats {
         meta_loss: sum.meta_loss / n,
         bc_loss: sum.bc_loss / n,
         aux_loss: sum.aux_loss / n,
         inner_loss: sum.inner_loss / n,
-    })
+    };
+    let id = (compared > 0).then(|| {
+        let c = compared as f64;
+        Identification {
+            accuracy: wins as f64 / c,
+            matched_loss: matched / c,
+            shuffled_loss: shuffled / c,
+        }
+    });
+    Ok(Validation { stats, id })
 }
 
 /// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs),
@@ -565,11 +685,15 @@ pub fn train<B: PatchBackend>(
     };
     if start == 0 {
         if let Some(vs) = &val_sampler {
-            let v = validation_loss(&learner, vs, config.val_batches)?;
-            log.push(record(0, "validation", &v, None, 0.0))?;
+            let v = validate_model(&learner, vs, config.val_batches)?;
+            log.push(MetricRecord {
+                identification: v.id,
+                ..record(0, "validation", &v.stats, None, 0.0)
+            })?;
             best = Some(BestModel {
                 iteration: 0,
-                val_loss: v.meta_loss,
+                val_loss: v.stats.meta_loss,
+                id_accuracy: v.id.map(|i| i.accuracy),
             });
             save(&learner, 0, best, &best_path)?;
         }
@@ -585,6 +709,7 @@ pub fn train<B: PatchBackend>(
     bar.reset_eta();
     let mut last_train = None;
     let mut last_val = best.map(|b| b.val_loss);
+    let mut last_id = best.and_then(|b| b.id_accuracy);
     let mut batches = sampler.prefetch(Split::Train, start, 2);
     for it in start..config.iterations {
         let batch = batches.next().unwrap_or_else(|| {
@@ -625,20 +750,26 @@ pub fn train<B: PatchBackend>(
         last_train = Some(stats.meta_loss);
         if done % config.val_every == 0 || done == config.iterations {
             if let Some(vs) = &val_sampler {
-                let v = validation_loss(&learner, vs, config.val_batches)?;
-                log.push(record(
-                    done,
-                    "validation",
-                    &v,
-                    None,
-                    clock.elapsed().as_secs_f64(),
-                ))?;
-                last_val = Some(v.meta_loss);
-                if best.is_none_or(|b| v.meta_loss < b.val_loss) {
-                    best = Some(BestModel {
-                        iteration: done,
-                        val_loss: v.meta_loss,
-                    });
+                let v = validate_model(&learner, vs, config.val_batches)?;
+                log.push(MetricRecord {
+                    identification: v.id,
+                    ..record(
+                        done,
+                        "validation",
+                        &v.stats,
+                        None,
+                        clock.elapsed().as_secs_f64(),
+                    )
+                })?;
+                last_val = Some(v.stats.meta_loss);
+                last_id = v.id.map(|i| i.accuracy);
+                let candidate = BestModel {
+                    iteration: done,
+                    val_loss: v.stats.meta_loss,
+                    id_accuracy: v.id.map(|i| i.accuracy),
+                };
+                if best.is_none_or(|b| config.select_by.prefers(&candidate, &b)) {
+                    best = Some(candidate);
                     save(&learner, done, best, &best_path)?;
                 }
             }
@@ -648,9 +779,10 @@ pub fn train<B: PatchBackend>(
         }
         bar.set_position(done);
         bar.set_message(format!(
-            "loss {:.4}{}",
+            "loss {:.4}{}{}",
             stats.meta_loss,
-            last_val.map_or_else(String::new, |v| format!(", val {v:.4}"))
+            last_val.map_or_else(String::new, |v| format!(", val {v:.4}")),
+            last_id.map_or_else(String::new, |a| format!(", id {:.0}%", 100.0 * a))
         ));
     }
     bar.finish_and_clear();

@@ -61,7 +61,9 @@ pub fn robot_profile(name: &str) -> RobotProfile {
                 eye: [-0.25, 0.15, 1.05],
                 target: [0.5, 0.0, 0.0],
                 up: [0.0, 0.0, 1.0],
-                fov_y_deg: 38.0,
+                // Narrow enough that the workspace fills the image (about 1 cm per pixel at
+                // 64x64), wide enough for every scene's objects, containers and start poses.
+                fov_y_deg: 28.0,
                 near: 0.1,
                 far: 3.5,
             },

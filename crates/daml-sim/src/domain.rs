@@ -97,10 +97,12 @@ pub struct Room {
 pub fn room(id: u32) -> Room {
     if id == 0 {
         return Room {
+            // The lab's table: a plain, light grey-beige surface (low-contrast grain), so that
+            // objects, not the table's texture, are what the feature points find.
             table: Material {
-                colour: [0.62, 0.47, 0.32],
-                secondary: [0.5, 0.36, 0.23],
-                pattern: Pattern::Wood { scale: 14.0 },
+                colour: [0.66, 0.63, 0.58],
+                secondary: [0.62, 0.59, 0.54],
+                pattern: Pattern::Noise { scale: 10.0 },
                 seed: 11,
             },
             wall: Material {

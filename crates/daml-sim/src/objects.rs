@@ -290,6 +290,69 @@ pub fn random_material(rng: &mut ChaCha8Rng) -> Material {
     }
 }
 
+/// The material of a library object or container: one saturated, bright base colour, and a
+/// pattern in a darker or lighter shade of the same hue at a scale that stays visible at the
+/// CPU presets' 64x64 pixels (a pattern finer than a pixel would only alias). The base hue is
+/// what tells two objects of a task apart; the task sampler keeps the hues of a task's
+/// objects apart (see [`hue_distance`]).
+pub fn object_material(rng: &mut ChaCha8Rng) -> Material {
+    let h: f32 = rng.random();
+    let colour = hsv(h, rng.random_range(0.6..1.0), rng.random_range(0.6..0.95));
+    let secondary = hsv(
+        h + rng.random_range(-0.03..0.03),
+        rng.random_range(0.5..1.0),
+        rng.random_range(0.3..0.55),
+    );
+    let pattern = match rng.random_range(0..6) {
+        0 => Pattern::Solid,
+        1 => Pattern::Checker {
+            scale: rng.random_range(8.0..16.0),
+        },
+        2 => Pattern::Stripes {
+            scale: rng.random_range(8.0..16.0),
+            axis: rng.random_range(0..3),
+        },
+        3 => Pattern::Noise {
+            scale: rng.random_range(8.0..20.0),
+        },
+        4 => Pattern::Wood {
+            scale: rng.random_range(10.0..25.0),
+        },
+        _ => Pattern::Dots {
+            scale: rng.random_range(10.0..20.0),
+        },
+    };
+    Material {
+        colour,
+        secondary,
+        pattern,
+        seed: rng.random(),
+    }
+}
+
+/// Distance between two hues in turns, in `[0, 0.5]`.
+pub fn hue_distance(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(1.0);
+    d.min(1.0 - d)
+}
+
+/// The base hue (turns) of an RGB colour.
+pub fn hue_of([r, g, b]: [f32; 3]) -> f32 {
+    let max = r.max(g).max(b);
+    let d = max - r.min(g).min(b);
+    if d <= 0.0 {
+        return 0.0;
+    }
+    let h = if max == r {
+        ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        (b - r) / d + 2.0
+    } else {
+        (r - g) / d + 4.0
+    };
+    h / 6.0
+}
+
 /// The object with this id. Ids outside every set still give a valid object (from the
 /// pushing ranges), so the function never fails.
 pub fn object_spec(id: u32) -> ObjectSpec {
@@ -297,7 +360,7 @@ pub fn object_spec(id: u32) -> ObjectSpec {
     let mut rng = rng_for(1, id);
     // Held objects must fit between open gripper fingers; pushed objects may be larger.
     let (lo, hi, hlo, hhi) = match set {
-        ObjectSet::Pushing => (0.022, 0.04, 0.02, 0.045),
+        ObjectSet::Pushing => (0.03, 0.045, 0.025, 0.045),
         ObjectSet::SimPush => (0.025, 0.04, 0.02, 0.04),
         ObjectSet::Placing | ObjectSet::PickPlace | ObjectSet::SawyerPlacing => {
             (0.018, 0.026, 0.018, 0.03)
@@ -322,7 +385,11 @@ pub fn object_spec(id: u32) -> ObjectSpec {
         shape,
         mass: rng.random_range(0.08..0.4),
         friction: rng.random_range(0.4..0.9),
-        material: random_material(&mut rng),
+        material: if set == ObjectSet::SimPush {
+            random_material(&mut rng)
+        } else {
+            object_material(&mut rng)
+        },
     }
 }
 
@@ -334,7 +401,7 @@ pub fn container_spec(id: u32) -> ContainerSpec {
         half_inner: rng.random_range(0.055..0.07),
         wall_height: rng.random_range(0.025..0.045),
         wall_thickness: 0.008,
-        material: random_material(&mut rng),
+        material: object_material(&mut rng),
     }
 }
 

@@ -228,7 +228,12 @@ pub fn record_robot_demo_in(
         actions: Sequence::new(total, action_dim, actions)?,
         gripper,
         final_pose: world.gripper_points()?.to_vec(),
-        contact_pose: if world.scene() == SceneKind::PickPlace {
+        // The gripper pose at first contact with the target (pushing, pick-and-place, sim-push;
+        // the paper's pushing and pick-and-place heads), or the final pose if it never touched.
+        contact_pose: if matches!(
+            world.scene(),
+            SceneKind::PickPlace | SceneKind::Pushing | SceneKind::SimPush
+        ) {
             Some(world.contact_pose().map_or_else(
                 || world.gripper_points().map(|p| p.to_vec()),
                 |p| Ok(p.to_vec()),

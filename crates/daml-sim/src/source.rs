@@ -25,7 +25,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::demonstrators::demonstrator_pool;
 use crate::domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
-use crate::objects::{sim_push_texture_ids, ObjectSet, Split};
+use crate::objects::{
+    container_spec, hue_distance, hue_of, object_spec, sim_push_texture_ids, ObjectSet, Split,
+};
 use crate::record::{record_human_demo, record_robot_demo, RobotDemoKind};
 use crate::task::{SceneKind, TaskSpec};
 use crate::{SimConfig, SimError};
@@ -154,13 +156,7 @@ impl SimSource {
             .iter()
             .map(|&target| {
                 let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(u64::from(target), 0x7a5c));
-                let mut distractors = Vec::new();
-                while distractors.len() + 1 < need {
-                    let id = ids[rng.random_range(0..ids.len())];
-                    if id != target && !distractors.contains(&id) {
-                        distractors.push(id);
-                    }
-                }
+                let distractors = pick_distractors(scene, target, &ids, need - 1, &mut rng);
                 let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
                     .then(|| ids[rng.random_range(0..ids.len())]);
                 let textures = if textures.is_empty() {
@@ -328,6 +324,42 @@ impl DemoSource for SimSource {
         self.record_spec(&spec, domain, demo_index, seed)
             .map_err(|e| err(e.to_string()))
     }
+}
+
+/// Smallest hue difference (turns) between the objects of one task, so the target can be told
+/// from the distractors by colour, as distinct real objects can be by their looks.
+pub const MIN_TASK_HUE_DISTANCE: f32 = 0.1;
+
+/// `count` distractors for `target` from `ids`, whose base hues differ from the target's and
+/// from each other's by at least [`MIN_TASK_HUE_DISTANCE`] (relaxed after many draws, so a
+/// small split still gets its distractors).
+fn pick_distractors(
+    scene: SceneKind,
+    target: u32,
+    ids: &[u32],
+    count: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<u32> {
+    let hue = |id: u32| match scene {
+        SceneKind::Pushing | SceneKind::SimPush => hue_of(object_spec(id).material.colour),
+        SceneKind::Placing | SceneKind::PickPlace => hue_of(container_spec(id).material.colour),
+    };
+    let mut chosen: Vec<u32> = Vec::new();
+    let mut draws = 0usize;
+    while chosen.len() < count {
+        let id = ids[rng.random_range(0..ids.len())];
+        draws += 1;
+        if id == target || chosen.contains(&id) {
+            continue;
+        }
+        let apart = std::iter::once(target)
+            .chain(chosen.iter().copied())
+            .all(|o| hue_distance(hue(o), hue(id)) >= MIN_TASK_HUE_DISTANCE);
+        if apart || draws > 50 * ids.len() {
+            chosen.push(id);
+        }
+    }
+    chosen
 }
 
 #[cfg(test)]
