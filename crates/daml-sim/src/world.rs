@@ -31,6 +31,11 @@ pub const SIM_PUSH_GOAL: [f64; 3] = [0.4, 0.2, 0.0];
 pub const SIM_PUSH_GOAL_SQ: f64 = 0.017;
 /// Sim-push success: steps inside the goal region needed.
 pub const SIM_PUSH_GOAL_STEPS: usize = 10;
+/// Planar displacement from its start beyond which an object counts as moved by the actor
+/// (the first one moved is the one [`World::chosen`] reports in the pushing scenes).
+pub const CHOSEN_DISPLACEMENT: f64 = 0.01;
+/// An object whose centre is this far below the table top has fallen off the table.
+pub const FELL_OFF_DEPTH: f64 = 0.05;
 
 /// Who acts.
 #[derive(Debug, Clone)]
@@ -101,8 +106,9 @@ pub struct World {
     pub(crate) held: Option<(usize, Pose)>,
     /// Tool position when an object was last released.
     pub(crate) release_point: Option<[f64; 3]>,
-    /// Closest planar approach of the tool to each object.
-    pub(crate) closest: Vec<f64>,
+    /// What the actor chose first: the object it moved (pushing, sim-push) or the container
+    /// the item was released over or landed in (placing, pick-place); see [`World::chosen`].
+    pub(crate) chosen: Option<usize>,
     pub(crate) steps_in_goal: usize,
     pub(crate) contact_pose: Option<[f32; 9]>,
     pub(crate) last_gripper_close: bool,
@@ -401,7 +407,6 @@ impl World {
             (ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _), _) => p.camera,
             (ActorKind::Human(_), _) => robot_profile(&scene_robot).camera,
         };
-        let n_objects = objects.len();
         let mut world = World {
             scene,
             task: task.clone(),
@@ -417,7 +422,7 @@ impl World {
             steps: 0,
             held: None,
             release_point: None,
-            closest: vec![f64::INFINITY; n_objects],
+            chosen: None,
             steps_in_goal: 0,
             contact_pose: None,
             last_gripper_close: scene == SceneKind::Placing,
@@ -516,6 +521,26 @@ impl World {
     /// The gripper points at the first contact with the manipulated object, if it happened.
     pub fn contact_pose(&self) -> Option<[f32; 9]> {
         self.contact_pose
+    }
+
+    /// What the actor chose first, as an index (0 = the target): in pushing and sim-push the
+    /// first object moved more than [`CHOSEN_DISPLACEMENT`] from its start, in placing and
+    /// pick-place the container the item was first released over or landed in. `None` while
+    /// nothing was chosen.
+    pub fn chosen(&self) -> Option<usize> {
+        self.chosen
+    }
+
+    /// The library id of [`World::chosen`] (an object id, or a container id in placing and
+    /// pick-place).
+    pub fn chosen_id(&self) -> Option<u32> {
+        self.chosen
+            .and_then(|i| self.task.object_ids().get(i).copied())
+    }
+
+    /// Whether object `i` has fallen off the table.
+    pub fn fell_off(&self, i: usize) -> bool {
+        self.object_pose(i).translation[2] < -FELL_OFF_DEPTH
     }
 
     /// Gripper opening in `[0, 1]`.
@@ -867,6 +892,10 @@ impl World {
             if let Some((i, _)) = self.held.take() {
                 let tool = self.actor.tool_pose()?;
                 self.release_point = Some(tool.translation);
+                if self.chosen.is_none() {
+                    let r = tool.translation;
+                    self.chosen = self.container_at([r[0], r[1], 0.0]);
+                }
                 self.actor.opening_min = 0.0;
                 if let Some(b) = self.phys.bodies.get_mut(self.objects[i].body) {
                     b.set_body_type(RigidBodyType::Dynamic, true);
@@ -907,13 +936,24 @@ impl World {
     }
 
     fn track(&mut self) -> Result<()> {
-        let tool = self.actor.tool_pose()?.translation;
+        let pushing = matches!(self.scene, SceneKind::Pushing | SceneKind::SimPush);
+        if self.chosen.is_none() {
+            if pushing {
+                // The object moved furthest, if any moved past the threshold this step.
+                self.chosen = (0..self.objects.len())
+                    .map(|i| {
+                        let p = self.object_pose(i).translation;
+                        (i, planar_distance(p, self.objects[i].start))
+                    })
+                    .filter(|(_, d)| *d > CHOSEN_DISPLACEMENT)
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(i, _)| i);
+            } else if self.held.is_none() && !self.objects.is_empty() {
+                self.chosen = self.container_at(self.object_pose(0).translation);
+            }
+        }
         for i in 0..self.objects.len() {
             let p = self.object_pose(i).translation;
-            let d = planar_distance(tool, p);
-            if tool[2] < 0.12 && d < self.closest[i] {
-                self.closest[i] = d;
-            }
             if i == 0
                 && self.contact_pose.is_none()
                 && matches!(self.scene, SceneKind::Pushing | SceneKind::SimPush)
@@ -954,38 +994,42 @@ impl World {
             |i: usize| planar_distance(self.object_pose(i).translation, self.objects[i].start);
         let (kind, reason) = match self.scene {
             SceneKind::Pushing => {
-                let target_in = self.gap_to_left_gripper(0) <= PUSH_GOAL_DISTANCE;
+                let two = self.objects.len() > 1;
+                let target_in =
+                    !self.fell_off(0) && self.gap_to_left_gripper(0) <= PUSH_GOAL_DISTANCE;
                 let distractor_in =
-                    self.objects.len() > 1 && self.gap_to_left_gripper(1) <= PUSH_GOAL_DISTANCE;
-                let distractor_moved = self.objects.len() > 1 && moved(1) > 0.03;
+                    two && !self.fell_off(1) && self.gap_to_left_gripper(1) <= PUSH_GOAL_DISTANCE;
+                let distractor_moved = two && moved(1) > 0.03;
                 if target_in && !distractor_in {
                     (
                         OutcomeKind::Success,
                         "target pushed to the left gripper".to_string(),
                     )
-                } else if distractor_in
-                    || distractor_moved
-                    || (moved(0) < 0.02
-                        && self.closest.get(1).copied().unwrap_or(f64::INFINITY) < self.closest[0])
-                {
+                } else if distractor_in || distractor_moved || self.chosen == Some(1) {
+                    // Evidence that the distractor was chosen; hovering near it is not.
                     (
                         OutcomeKind::MisidentifiedTask,
-                        format!(
-                            "distractor moved {:.3} m",
-                            if self.objects.len() > 1 {
-                                moved(1)
-                            } else {
-                                0.0
-                            }
-                        ),
+                        if self.fell_off(1) {
+                            "distractor pushed off the table".to_string()
+                        } else if distractor_in {
+                            "distractor pushed to the left gripper".to_string()
+                        } else {
+                            format!("distractor moved {:.3} m", moved(1))
+                        },
                     )
                 } else {
                     (
                         OutcomeKind::ControlFailure,
-                        format!(
-                            "target {:.3} m short of the goal",
-                            self.gap_to_left_gripper(0) - PUSH_GOAL_DISTANCE
-                        ),
+                        if self.chosen.is_none() {
+                            "no object moved".to_string()
+                        } else if self.fell_off(0) {
+                            "target pushed off the table".to_string()
+                        } else {
+                            format!(
+                                "target {:.3} m short of the goal",
+                                self.gap_to_left_gripper(0) - PUSH_GOAL_DISTANCE
+                            )
+                        },
                     )
                 }
             }
@@ -1031,12 +1075,22 @@ impl World {
                 } else if self.objects.len() > 1 && moved(1) > 0.03 && moved(1) > moved(0) {
                     (
                         OutcomeKind::MisidentifiedTask,
-                        format!("distractor moved {:.3} m", moved(1)),
+                        if self.fell_off(1) {
+                            "distractor pushed off the table".to_string()
+                        } else {
+                            format!("distractor moved {:.3} m", moved(1))
+                        },
                     )
                 } else {
                     (
                         OutcomeKind::ControlFailure,
-                        format!("target in the goal region for {} steps", self.steps_in_goal),
+                        if self.chosen.is_none() {
+                            "no object moved".to_string()
+                        } else if self.fell_off(0) {
+                            "target pushed off the table".to_string()
+                        } else {
+                            format!("target in the goal region for {} steps", self.steps_in_goal)
+                        },
                     )
                 }
             }
@@ -1049,5 +1103,48 @@ fn clamp_norm(v: &mut [f64; 3], max: f64) {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     if n > max {
         v.iter_mut().for_each(|x| *x *= max / n);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objects::{ObjectSet, Split};
+    use crate::task::sample_task;
+
+    fn pushing_world() -> World {
+        let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Test, 3).unwrap();
+        let robot = ActorSpec::Robot {
+            name: "pr2".into(),
+            arm: None,
+        };
+        World::new(&task, Domain::Robot, robot, &SimConfig::default(), 3).unwrap()
+    }
+
+    /// Puts object `i` below the table, as if it had been pushed off.
+    fn drop_off(world: &mut World, i: usize) {
+        let mut pose = world.object_pose(i);
+        pose.translation = [pose.translation[0], pose.translation[1] - 3.0, -1.5];
+        let body = world.objects[i].body;
+        world.phys.bodies[body].set_position(to_rapier(&pose), true);
+    }
+
+    #[test]
+    fn an_object_off_the_table_is_named_so() {
+        let mut w = pushing_world();
+        drop_off(&mut w, 1);
+        w.track().unwrap();
+        let o = w.outcome();
+        assert_eq!(o.kind, OutcomeKind::MisidentifiedTask, "{o:?}");
+        assert_eq!(o.reason, "distractor pushed off the table");
+        assert_eq!(w.chosen(), Some(1));
+
+        let mut w = pushing_world();
+        drop_off(&mut w, 0);
+        w.track().unwrap();
+        let o = w.outcome();
+        assert_eq!(o.kind, OutcomeKind::ControlFailure, "{o:?}");
+        assert_eq!(o.reason, "target pushed off the table");
+        assert_eq!(w.chosen(), Some(0));
     }
 }

@@ -160,6 +160,8 @@ fn doing_nothing_fails_and_pushing_the_distractor_is_misidentification() {
         "{:?}",
         r.outcome
     );
+    assert_eq!(r.outcome.reason, "no object moved");
+    assert_eq!(world.chosen(), None);
     assert_eq!(r.steps, 60);
 
     // A controller that pushes the distractor instead, steering by the tool position in the
@@ -194,6 +196,97 @@ fn doing_nothing_fails_and_pushing_the_distractor_is_misidentification() {
     };
     let r = rollout(&mut world, &mut wrong, false).unwrap();
     assert_eq!(
+        r.outcome.kind,
+        OutcomeKind::MisidentifiedTask,
+        "{:?}",
+        r.outcome
+    );
+    assert_eq!(world.chosen(), Some(1));
+    assert_eq!(world.chosen_id(), Some(task.distractors[0]));
+}
+
+/// A proportional controller steering the tool (the first gripper point in the state) to
+/// `goal(phase)`, moving to the next phase when within 1.5 cm.
+fn steer(goal: impl Fn(usize) -> [f64; 3]) -> impl FnMut(&Observation) -> Result<Action> {
+    let mut phase = 0;
+    move |obs: &Observation| -> Result<Action> {
+        let p = [
+            f64::from(obs.state[0]),
+            f64::from(obs.state[1]),
+            f64::from(obs.state[2]),
+        ];
+        let g = goal(phase);
+        let e = [g[0] - p[0], g[1] - p[1], g[2] - p[2]];
+        if (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() < 0.015 {
+            phase += 1;
+        }
+        let v: Vec<f32> = e
+            .iter()
+            .map(|x| (3.0 * x).clamp(-0.15, 0.15) as f32)
+            .collect();
+        Ok(Action {
+            command: vec![v[0], v[1], v[2], 0.0, 0.0, 0.0],
+            gripper_close: None,
+            poses: Vec::new(),
+        })
+    }
+}
+
+#[test]
+fn hovering_by_the_distractor_without_moving_anything_is_a_control_failure() {
+    // The tool comes down beside the distractor, much closer to it than to the target, and
+    // stays there: no object moves, so nothing says the distractor was chosen (the old rule
+    // called this a misidentified task because the tool passed closer to the distractor).
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Test, 3).unwrap();
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 3).unwrap();
+    let (t, d) = (
+        world.object_pose(0).translation,
+        world.object_pose(1).translation,
+    );
+    // Closest planar approach of the tool, low over the table, to the target and distractor.
+    let closest = std::rc::Rc::new(std::cell::Cell::new([f64::INFINITY; 2]));
+    let mut steer_to = steer(move |_| [d[0], d[1] - 0.12, 0.05]);
+    let seen = closest.clone();
+    let mut hover = move |obs: &Observation| -> Result<Action> {
+        let p = [f64::from(obs.state[0]), f64::from(obs.state[1])];
+        let planar = |o: [f64; 3]| ((o[0] - p[0]).powi(2) + (o[1] - p[1]).powi(2)).sqrt();
+        if obs.state[2] < 0.12 {
+            let c = seen.get();
+            seen.set([c[0].min(planar(t)), c[1].min(planar(d))]);
+        }
+        steer_to(obs)
+    };
+    let r = rollout(&mut world, &mut hover, false).unwrap();
+    let [to_target, to_distractor] = closest.get();
+    assert!(
+        to_distractor < 0.15 && to_distractor < to_target,
+        "the tool should pass closer to the distractor: {to_distractor} vs {to_target}"
+    );
+    assert_eq!(world.chosen(), None);
+    assert_eq!(
+        r.outcome.kind,
+        OutcomeKind::ControlFailure,
+        "{:?}",
+        r.outcome
+    );
+    assert_eq!(r.outcome.reason, "no object moved");
+}
+
+#[test]
+fn the_first_object_moved_is_the_one_chosen() {
+    // Pushing the target a few centimetres (not to the goal) chooses the target.
+    let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Test, 3).unwrap();
+    let mut world = World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 3).unwrap();
+    let t = world.object_pose(0).translation;
+    let mut nudge = steer(move |phase| match phase {
+        0 => [t[0], t[1] - 0.1, 0.1],
+        1 => [t[0], t[1] - 0.1, 0.035],
+        _ => [t[0], t[1], 0.035],
+    });
+    let r = rollout(&mut world, &mut nudge, false).unwrap();
+    assert_eq!(world.chosen(), Some(0), "{:?}", r.outcome);
+    assert_eq!(world.chosen_id(), Some(task.target));
+    assert_ne!(
         r.outcome.kind,
         OutcomeKind::MisidentifiedTask,
         "{:?}",
