@@ -638,6 +638,30 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         self.split(self.params.clone()).0
     }
 
+    /// The policy with theta and no inner step: what [`MetaLearner::adapt`] returns, without
+    /// the adaptation (a control: how much does the demo help?).
+    pub fn unadapted(&self) -> AdaptedDaml<B, P> {
+        self.with_params(self.theta())
+    }
+
+    /// The policy with parameters `phi` (one row), acting like an adapted one.
+    fn with_params(&self, phi: ParamSet<B>) -> AdaptedDaml<B, P> {
+        let p = &self.config.policy;
+        let samples = match p.action_head {
+            ActionHeadConfig::Mixture { test_samples, .. } => test_samples,
+            ActionHeadConfig::Regression { .. } => 1,
+        };
+        AdaptedDaml {
+            policy: self.policy.clone(),
+            phi,
+            config: p.clone(),
+            samples,
+            seed: self.config.seed,
+            calls: 0,
+            device: self.device.clone(),
+        }
+    }
+
     /// The inner loop on `Autodiff<B>` from the current parameters, untracked beyond it
     /// (adaptation at test time, validation).
     fn adapt_untracked(
@@ -722,19 +746,7 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
             state: Tensor::zeros([1, t, p.state_dim], &self.device),
         };
         let (phi, _) = self.adapt_untracked(&obs, None)?;
-        let samples = match p.action_head {
-            ActionHeadConfig::Mixture { test_samples, .. } => test_samples,
-            ActionHeadConfig::Regression { .. } => 1,
-        };
-        Ok(AdaptedDaml {
-            policy: self.policy.clone(),
-            phi,
-            config: p.clone(),
-            samples,
-            seed: self.config.seed,
-            calls: 0,
-            device: self.device.clone(),
-        })
+        Ok(self.with_params(phi))
     }
 }
 
