@@ -11,7 +11,21 @@
 //! The human demo is subsampled to the training frame count and, like the policy's
 //! observations, quantised to 8 bits exactly as the dataset stores images; robot states are
 //! normalised with the training-split statistics saved in the checkpoint.
+//!
+//! With [`EvalConfig::controls`] (the default) every task is also evaluated under three
+//! control [`Condition`]s, from the same initial placements (paired trials):
+//!
+//! * `unadapted`: theta without any inner step (how much does the demo help?);
+//! * `shuffled`: adapted to a human demo of the *mirrored* task (target and first distractor
+//!   swapped) and scored against the original task: a policy that follows the video mostly
+//!   fails as *misidentified*, one that ignores it scores about chance;
+//! * `oracle`: adapted to a robot-domain demo of the same task (no domain shift).
+//!
+//! Every episode records which object (pushing) or container (placing) the arm chose first
+//! ([`EpisodeResult::chosen`]; the target is index 0), and each condition's summary the
+//! fraction of choosing episodes that chose the target.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use daml_core::{
@@ -27,7 +41,7 @@ use daml_nn::PatchBackend;
 use daml_render::Resolution;
 use daml_sim::{
     rollout, ActorSpec, Controller, Domain, Observation, OutcomeCounts, OutcomeKind, SceneKind,
-    SimConfig, SimSource, SimSourceConfig, Split, World,
+    SimConfig, SimSource, SimSourceConfig, Split, TaskSpec, World,
 };
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +68,9 @@ pub struct EvalConfig {
     /// Seed of the human demos and initial placements (default 1000, distinct from the
     /// training data seeds).
     pub seed: u64,
+    /// Also evaluate the control conditions `unadapted`, `shuffled` and `oracle` (default
+    /// true; false evaluates the adapted policy only, a quarter of the rollouts).
+    pub controls: bool,
 }
 
 impl Default for EvalConfig {
@@ -65,21 +82,106 @@ impl Default for EvalConfig {
             checkpoint: "best".into(),
             gifs: 4,
             seed: 1000,
+            controls: true,
         }
     }
 }
+
+/// What conditions the policy of an episode.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// Adapted to one human demo of the task (the main number).
+    #[default]
+    Adapted,
+    /// Theta with no inner step.
+    Unadapted,
+    /// Adapted to a human demo of the mirrored task (target and first distractor swapped),
+    /// scored against the original task.
+    Shuffled,
+    /// Adapted to a robot-domain demo of the task (no domain shift).
+    Oracle,
+}
+
+impl Condition {
+    /// Every condition, the adapted one first.
+    pub const ALL: [Condition; 4] = [
+        Condition::Adapted,
+        Condition::Unadapted,
+        Condition::Shuffled,
+        Condition::Oracle,
+    ];
+
+    /// Its name in JSON and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::Adapted => "adapted",
+            Condition::Unadapted => "unadapted",
+            Condition::Shuffled => "shuffled",
+            Condition::Oracle => "oracle",
+        }
+    }
+}
+
+/// The results of one condition over all episodes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ConditionSummary {
+    /// Outcome counts.
+    pub counts: OutcomeCounts,
+    /// Success rate in [0, 1].
+    pub success_rate: f64,
+    /// Episodes in which the arm chose an object or container ([`EpisodeResult::chosen`]).
+    pub chosen: usize,
+    /// Of those, the episodes that chose the target.
+    pub chosen_target: usize,
+    /// `chosen_target / chosen` (`None` when no episode chose anything).
+    pub chosen_target_rate: Option<f64>,
+}
+
+impl ConditionSummary {
+    fn add(&mut self, outcome: &daml_sim::Outcome, chosen: Option<usize>) {
+        self.counts.add(outcome);
+        self.success_rate = self.counts.success_rate();
+        if let Some(c) = chosen {
+            self.chosen += 1;
+            if c == TARGET_INDEX {
+                self.chosen_target += 1;
+            }
+        }
+        self.chosen_target_rate =
+            (self.chosen > 0).then(|| self.chosen_target as f64 / self.chosen as f64);
+    }
+}
+
+/// Index of the target object (pushing) or container (placing) in a scene.
+pub const TARGET_INDEX: usize = 0;
 
 /// One evaluated episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeResult {
     /// Held-out task id.
     pub task_id: String,
+    /// What conditioned the policy (`adapted`, `unadapted`, `shuffled`, `oracle`).
+    #[serde(default)]
+    pub condition: Condition,
     /// Trial number (0-based).
     pub trial: u32,
-    /// Seed of the episode's initial state.
+    /// Seed of the episode's initial state (the same for every condition of a trial).
     pub seed: u64,
-    /// Demonstrator of the conditioning human demo.
+    /// Demonstrator of the conditioning demo (`none` for the unadapted policy).
     pub demonstrator: String,
+    /// Index of the target object or container (always 0).
+    #[serde(default)]
+    pub target_index: usize,
+    /// Index of the object the arm moved first (pushing) or of the container the item was
+    /// first released over or landed in (placing, pick-place); `None`: nothing chosen.
+    #[serde(default)]
+    pub chosen: Option<usize>,
+    /// Library id of the chosen object or container.
+    #[serde(default)]
+    pub chosen_id: Option<u32>,
     /// `success`, `misidentified-task` or `control-failure`.
     pub outcome: String,
     /// What the success check measured.
@@ -108,10 +210,21 @@ pub struct EvalSummary {
     pub config: EvalConfig,
     /// Held-out tasks evaluated.
     pub tasks: usize,
-    /// Outcome counts over all episodes.
+    /// Outcome counts over the episodes of the adapted policy.
     pub counts: OutcomeCounts,
-    /// Success rate in [0, 1].
+    /// Success rate of the adapted policy in [0, 1].
     pub success_rate: f64,
+    /// Every evaluated condition by name (`adapted`, and with controls `unadapted`,
+    /// `shuffled`, `oracle`).
+    #[serde(default)]
+    pub controls: BTreeMap<String, ConditionSummary>,
+}
+
+impl EvalSummary {
+    /// The summary of a condition, when it was evaluated.
+    pub fn condition(&self, c: Condition) -> Option<&ConditionSummary> {
+        self.controls.get(c.name())
+    }
 }
 
 /// The adapted policy as a controller: normalises states, quantises images like the dataset.
@@ -240,6 +353,56 @@ fn episode_seed(base: u64, task: usize, trial: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The mirrored task: the same objects with the roles of the target and the first distractor
+/// swapped (textures too, in sim-push), and the same item.
+pub fn mirrored_task(task: &TaskSpec) -> Result<TaskSpec> {
+    let Some((&first, rest)) = task.distractors.split_first() else {
+        return Err(PipelineError::Config(format!(
+            "task {} has no distractor to swap with the target",
+            task.id()
+        )));
+    };
+    let mut distractors = vec![task.target];
+    distractors.extend_from_slice(rest);
+    let mut textures = task.textures.clone();
+    if textures.len() >= 2 {
+        textures.swap(0, 1);
+    }
+    Ok(TaskSpec {
+        target: first,
+        distractors,
+        textures,
+        ..task.clone()
+    })
+}
+
+/// A human demo of `task` recorded by `source`.
+fn human_demo(
+    source: &SimSource,
+    task: &TaskSpec,
+    domain: DataDomain,
+    index: u32,
+    seed: u64,
+) -> Result<HumanDemo> {
+    match source.record_spec(task, domain, index, seed)? {
+        Demo::Human(h) => Ok(h),
+        Demo::Robot(_) => Err(PipelineError::Config("expected a human demo".into())),
+    }
+}
+
+/// A robot-domain demo of `task` as a conditioning video (its frames, depth and metadata, the
+/// way the sampler feeds robot inner demos).
+fn robot_video(source: &SimSource, task: &TaskSpec, index: u32, seed: u64) -> Result<HumanDemo> {
+    match source.record_spec(task, DataDomain::Robot, index, seed)? {
+        Demo::Robot(r) => Ok(HumanDemo {
+            frames: r.frames,
+            depth: r.depth,
+            meta: r.meta,
+        }),
+        Demo::Human(_) => Err(PipelineError::Config("expected a robot demo".into())),
+    }
+}
+
 #[derive(Deserialize)]
 struct RunInfoView {
     data_dir: PathBuf,
@@ -308,97 +471,147 @@ pub fn evaluate<B: PatchBackend>(
         source,
     })?;
 
-    let total = tasks.len() as u64 * u64::from(config.trials);
+    let conditions: &[Condition] = if config.controls {
+        &Condition::ALL
+    } else {
+        &Condition::ALL[..1]
+    };
+    let total = tasks.len() as u64 * u64::from(config.trials) * conditions.len() as u64;
     let bar = progress_bar(
         total,
         progress,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} episodes, ETA {eta} {msg}",
     );
-    let mut counts = OutcomeCounts::default();
+    let mut summaries: BTreeMap<Condition, ConditionSummary> = BTreeMap::new();
     let mut episodes = Vec::new();
     let mut gifs_left = config.gifs;
     for (ti, task) in tasks.iter().enumerate() {
-        let demo_seed = episode_seed(config.seed, ti, u64::MAX);
-        let human = match source.record_spec(task, config.domain, ti as u32, demo_seed)? {
-            Demo::Human(h) => h,
-            Demo::Robot(_) => {
-                return Err(PipelineError::Config("expected a human demo".into()));
+        let index = ti as u32;
+        let human = human_demo(
+            &source,
+            task,
+            config.domain,
+            index,
+            episode_seed(config.seed, ti, u64::MAX),
+        )?;
+        for &condition in conditions {
+            // The conditioning video (None: no adaptation) and who made it.
+            let video = match condition {
+                Condition::Adapted => Some(human.clone()),
+                Condition::Unadapted => None,
+                Condition::Shuffled => Some(human_demo(
+                    &source,
+                    &mirrored_task(task)?,
+                    config.domain,
+                    index,
+                    episode_seed(config.seed, ti, u64::MAX - 1),
+                )?),
+                Condition::Oracle => Some(robot_video(
+                    &source,
+                    task,
+                    index,
+                    episode_seed(config.seed, ti, u64::MAX - 2),
+                )?),
+            };
+            let (policy, demonstrator) = match &video {
+                Some(v) => (
+                    learner.adapt(&subsample(v, frames)?)?,
+                    v.meta.demonstrator.clone(),
+                ),
+                None => (learner.unadapted(), "none".to_string()),
+            };
+            let mut controller = NormalisedController {
+                policy,
+                normalization: ckpt.normalization.clone(),
+            };
+            let summary = summaries.entry(condition).or_default();
+            for trial in 0..config.trials {
+                // The same placements for every condition: the trials are paired.
+                let seed = episode_seed(config.seed, ti, u64::from(trial));
+                let mut world = World::new(
+                    task,
+                    Domain::Robot,
+                    ActorSpec::Robot {
+                        name: manifest.robot.clone(),
+                        arm: None,
+                    },
+                    &source.config().sim,
+                    seed,
+                )?;
+                let record = gifs_left > 0 && condition == Condition::Adapted;
+                let (outcome, steps, recorded) = if record {
+                    let (o, n, demo) =
+                        recorded_rollout(&mut world, &mut controller, &manifest.robot)?;
+                    (o, n, Some(demo))
+                } else {
+                    let r = rollout(&mut world, &mut controller, false)?;
+                    (r.outcome, r.steps, None)
+                };
+                let chosen = world.chosen();
+                summary.add(&outcome, chosen);
+                let gif = match &recorded {
+                    Some(demo) => {
+                        gifs_left -= 1;
+                        let stem = format!("rollout-{}-trial{trial}", task.id());
+                        // The rollout as an MCAP file (open it in Foxglove) and as a GIF
+                        // beside the human demo that conditioned it.
+                        let stored = StoredDemo::from_demo(&Demo::Robot(demo.clone()), trial)?;
+                        write_demo_file(&out.join(format!("{stem}.mcap")), &stored)?;
+                        let f = &demo.frames;
+                        let name = format!("{stem}.gif");
+                        daml_report::write_side_by_side_gif(
+                            &out.join(&name),
+                            &[
+                                daml_report::GifPanel {
+                                    label: "human demo".into(),
+                                    frames: &human.frames,
+                                },
+                                daml_report::GifPanel {
+                                    label: "robot rollout".into(),
+                                    frames: f,
+                                },
+                            ],
+                            3,
+                            10,
+                        )?;
+                        Some(name)
+                    }
+                    None => None,
+                };
+                episodes.push(EpisodeResult {
+                    task_id: task.id(),
+                    condition,
+                    trial,
+                    seed,
+                    demonstrator: demonstrator.clone(),
+                    target_index: TARGET_INDEX,
+                    chosen,
+                    chosen_id: world.chosen_id(),
+                    outcome: match outcome.kind {
+                        OutcomeKind::Success => "success",
+                        OutcomeKind::MisidentifiedTask => "misidentified-task",
+                        OutcomeKind::ControlFailure => "control-failure",
+                    }
+                    .into(),
+                    reason: outcome.reason.clone(),
+                    steps,
+                    gif,
+                });
+                bar.inc(1);
+                bar.set_message(format!(
+                    "{}: {}/{} successes",
+                    condition.name(),
+                    summary.counts.success,
+                    summary.counts.episodes
+                ));
             }
-        };
-        let adapted = learner.adapt(&subsample(&human, frames)?)?;
-        let mut controller = NormalisedController {
-            policy: adapted,
-            normalization: ckpt.normalization.clone(),
-        };
-        for trial in 0..config.trials {
-            let seed = episode_seed(config.seed, ti, u64::from(trial));
-            let mut world = World::new(
-                task,
-                Domain::Robot,
-                ActorSpec::Robot {
-                    name: manifest.robot.clone(),
-                    arm: None,
-                },
-                &source.config().sim,
-                seed,
-            )?;
-            let (outcome, steps, recorded) = if gifs_left > 0 {
-                let (o, n, demo) = recorded_rollout(&mut world, &mut controller, &manifest.robot)?;
-                (o, n, Some(demo))
-            } else {
-                let r = rollout(&mut world, &mut controller, false)?;
-                (r.outcome, r.steps, None)
-            };
-            counts.add(&outcome);
-            let gif = match &recorded {
-                Some(demo) => {
-                    gifs_left -= 1;
-                    let stem = format!("rollout-{}-trial{trial}", task.id());
-                    // The rollout as an MCAP file (open it in Foxglove) and as a GIF beside
-                    // the human demo that conditioned it.
-                    let stored = StoredDemo::from_demo(&Demo::Robot(demo.clone()), trial)?;
-                    write_demo_file(&out.join(format!("{stem}.mcap")), &stored)?;
-                    let f = &demo.frames;
-                    let name = format!("{stem}.gif");
-                    daml_report::write_side_by_side_gif(
-                        &out.join(&name),
-                        &[
-                            daml_report::GifPanel {
-                                label: "human demo".into(),
-                                frames: &human.frames,
-                            },
-                            daml_report::GifPanel {
-                                label: "robot rollout".into(),
-                                frames: f,
-                            },
-                        ],
-                        3,
-                        10,
-                    )?;
-                    Some(name)
-                }
-                None => None,
-            };
-            episodes.push(EpisodeResult {
-                task_id: task.id(),
-                trial,
-                seed,
-                demonstrator: human.meta.demonstrator.clone(),
-                outcome: match outcome.kind {
-                    OutcomeKind::Success => "success",
-                    OutcomeKind::MisidentifiedTask => "misidentified-task",
-                    OutcomeKind::ControlFailure => "control-failure",
-                }
-                .into(),
-                reason: outcome.reason.clone(),
-                steps,
-                gif,
-            });
-            bar.inc(1);
-            bar.set_message(format!("{}/{} successes", counts.success, counts.episodes));
         }
     }
     bar.finish_and_clear();
+    let adapted = summaries
+        .get(&Condition::Adapted)
+        .copied()
+        .unwrap_or_default();
     let summary = EvalSummary {
         scene: scene.name().into(),
         robot: manifest.robot.clone(),
@@ -407,10 +620,56 @@ pub fn evaluate<B: PatchBackend>(
         iteration: ckpt.iteration,
         config: config.clone(),
         tasks: tasks.len(),
-        counts,
-        success_rate: counts.success_rate(),
+        counts: adapted.counts,
+        success_rate: adapted.counts.success_rate(),
+        controls: summaries
+            .into_iter()
+            .map(|(c, s)| (c.name().to_string(), s))
+            .collect(),
     };
     write_json(&out.join("episodes.json"), &episodes)?;
     write_json(&out.join("summary.json"), &summary)?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daml_sim::ObjectSet;
+
+    #[test]
+    fn the_mirrored_task_swaps_target_and_first_distractor() {
+        let task = TaskSpec {
+            scene: SceneKind::Placing,
+            object_set: ObjectSet::Placing,
+            target: 5,
+            distractors: vec![7, 9],
+            item: Some(3),
+            textures: Vec::new(),
+        };
+        let m = mirrored_task(&task).unwrap();
+        assert_eq!((m.target, m.distractors.clone()), (7, vec![5, 9]));
+        assert_eq!(
+            (m.item, m.scene, m.object_set),
+            (Some(3), task.scene, task.object_set)
+        );
+        assert_eq!(mirrored_task(&m).unwrap(), task);
+        let sim_push = TaskSpec {
+            scene: SceneKind::SimPush,
+            object_set: ObjectSet::SimPush,
+            target: 1,
+            distractors: vec![2],
+            item: None,
+            textures: vec![10, 20],
+        };
+        assert_eq!(mirrored_task(&sim_push).unwrap().textures, vec![20, 10]);
+        let alone = TaskSpec {
+            distractors: Vec::new(),
+            ..task
+        };
+        assert!(matches!(
+            mirrored_task(&alone),
+            Err(PipelineError::Config(_))
+        ));
+    }
 }

@@ -7,7 +7,9 @@
 //! * [`evaluate`]: for each held-out object, one human demo by a demonstrator never seen in
 //!   training, one adaptation (Algorithm 2), then closed-loop rollouts in the simulator;
 //!   success rate with failures split into misidentified task and control failure,
-//!   per-episode JSON and side-by-side GIFs of the human demo and the rollouts.
+//!   per-episode JSON and side-by-side GIFs of the human demo and the rollouts; with the
+//!   same placements, the controls `unadapted` (theta), `shuffled` (demo of the mirrored
+//!   task) and `oracle` (robot-domain demo), and per episode the object or container chosen.
 //!
 //! Run directory layout (every file is written atomically):
 //!
@@ -27,7 +29,9 @@ mod io;
 pub mod train;
 
 pub use error::{PipelineError, Result};
-pub use eval::{evaluate, EpisodeResult, EvalConfig, EvalSummary};
+pub use eval::{
+    evaluate, mirrored_task, Condition, ConditionSummary, EpisodeResult, EvalConfig, EvalSummary,
+};
 pub use train::{
     export_safetensors, fit_policy_to_dataset, read_checkpoint, train, Checkpoint, MetricRecord,
     TrainConfig, TrainReport,
