@@ -7,7 +7,8 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
-    evaluate, export_safetensors, read_checkpoint, train, CpuBackend, EvalConfig, TrainConfig,
+    evaluate, export_safetensors, read_checkpoint, train, Condition, CpuBackend, EvalConfig,
+    TrainConfig,
 };
 use table1::{RunOptions, Table1Config};
 
@@ -94,6 +95,10 @@ pub struct EvalArgs {
     /// Seed of the evaluation demos and placements.
     #[arg(long, default_value_t = 1000)]
     seed: u64,
+    /// Evaluate the adapted policy only, without the unadapted, shuffled-demo and
+    /// robot-demo (oracle) controls (a quarter of the rollouts).
+    #[arg(long)]
+    no_controls: bool,
     /// Output folder (default RUN/eval).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -240,6 +245,7 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
         checkpoint: a.checkpoint.clone(),
         gifs: a.gifs,
         seed: a.seed,
+        controls: !a.no_controls,
         ..Default::default()
     };
     let losses = daml_losses::builtin_losses::<CpuBackend>();
@@ -274,6 +280,25 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
         c.misidentified_task,
         c.control_failure
     );
+    for condition in Condition::ALL {
+        let Some(r) = s.condition(condition) else {
+            continue;
+        };
+        let n = r.counts;
+        println!(
+            "  {:<9} {}/{} successes ({:.1}%), {} misidentified task, {} control failure; target chosen first in {}",
+            condition.name(),
+            n.success,
+            n.episodes,
+            100.0 * r.success_rate,
+            n.misidentified_task,
+            n.control_failure,
+            r.chosen_target_rate.map_or_else(
+                || "no episode (nothing chosen)".to_string(),
+                |t| format!("{}/{} choosing episodes ({:.0}%)", r.chosen_target, r.chosen, 100.0 * t)
+            )
+        );
+    }
     Ok(())
 }
 

@@ -32,7 +32,9 @@ use daml_core::Registry;
 use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
 use daml_losses::LossConstructor;
 use daml_pipeline::train::TrainOptions;
-use daml_pipeline::{evaluate, train, CpuBackend, EvalConfig, EvalSummary, TrainConfig};
+use daml_pipeline::{
+    evaluate, train, Condition, ConditionSummary, CpuBackend, EvalConfig, EvalSummary, TrainConfig,
+};
 use daml_render::Resolution;
 use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig};
 use serde::{Deserialize, Serialize};
@@ -345,6 +347,10 @@ pub struct CellResult {
     pub success_percent: Option<f64>,
     /// Outcome counts.
     pub counts: Option<OutcomeCounts>,
+    /// The evaluated conditions by name (`adapted`, and with controls `unadapted`,
+    /// `shuffled`, `oracle`): outcome counts, success rate and chosen-target rate.
+    #[serde(default)]
+    pub controls: BTreeMap<String, ConditionSummary>,
     /// The paper's number in percent.
     pub paper_percent: Option<f64>,
     /// Meta-training iterations.
@@ -408,8 +414,9 @@ impl Table1 {
                             .counts
                             .map_or_else(String::new, |n| format!(" {}/{}", n.success, n.episodes));
                         format!(
-                            "{:.1}%{counts} ({paper})",
-                            c.success_percent.unwrap_or(f64::NAN)
+                            "{:.1}%{counts}{} ({paper})",
+                            c.success_percent.unwrap_or(f64::NAN),
+                            c.controls_text()
                         )
                     }
                     Some(_) => format!("not yet implemented ({paper})"),
@@ -436,7 +443,64 @@ impl Table1 {
             s.push_str(&failures.join("; "));
             s.push('\n');
         }
+        let chosen: Vec<String> = self
+            .cells
+            .iter()
+            .filter_map(|c| {
+                let rates: Vec<String> = Condition::ALL
+                    .iter()
+                    .filter_map(|k| {
+                        let r = c.controls.get(k.name())?;
+                        Some(format!(
+                            "{} {}",
+                            k.name(),
+                            r.chosen_target_rate
+                                .map_or_else(|| "-".into(), |t| format!("{:.0}%", 100.0 * t))
+                        ))
+                    })
+                    .collect();
+                (!rates.is_empty())
+                    .then(|| format!("{} / {}: {}", c.scene, c.label, rates.join(", ")))
+            })
+            .collect();
+        if !chosen.is_empty() {
+            s.push_str(
+                "\nControls: `shuffled` adapts to a demo of the mirrored task (target and distractor swapped), `unadapted` uses no demo, `oracle` adapts to a robot demo; same placements.\n",
+            );
+            s.push_str(
+                "\nTarget chosen first (of the episodes that chose an object or container): ",
+            );
+            s.push_str(&chosen.join("; "));
+            s.push('\n');
+        }
         s
+    }
+}
+
+impl CellResult {
+    /// The controls beside the main number, e.g. ` (shuffled 8.3%, unadapted 41.7%, oracle
+    /// 75.0%; 3 misidentified, 6 control)`; empty for a cell without counts.
+    pub fn controls_text(&self) -> String {
+        let Some(n) = self.counts else {
+            return String::new();
+        };
+        let controls: Vec<String> = [Condition::Shuffled, Condition::Unadapted, Condition::Oracle]
+            .iter()
+            .filter_map(|k| {
+                self.controls
+                    .get(k.name())
+                    .map(|c| format!("{} {:.1}%", k.name(), 100.0 * c.success_rate))
+            })
+            .collect();
+        let failures = format!(
+            "{} misidentified, {} control",
+            n.misidentified_task, n.control_failure
+        );
+        if controls.is_empty() {
+            format!(" ({failures})")
+        } else {
+            format!(" ({}; {failures})", controls.join(", "))
+        }
     }
 }
 
@@ -449,8 +513,17 @@ pub struct RunOptions {
     pub progress: bool,
 }
 
+/// Version of what a cached cell holds and how it was measured: bumped when a cell of the
+/// same settings would come out differently (2: evaluation controls, per-episode choice, the
+/// evidence-based misidentification rule), so older cells are recomputed.
+const CELL_FORMAT: u32 = 2;
+
 fn fingerprint(plan: &CellPlan) -> Result<String> {
-    let bytes = serde_json::to_vec(&(plan, concat!("daml-sim ", env!("CARGO_PKG_VERSION"))))?;
+    let bytes = serde_json::to_vec(&(
+        plan,
+        concat!("daml-sim ", env!("CARGO_PKG_VERSION")),
+        CELL_FORMAT,
+    ))?;
     let d = Sha256::digest(bytes);
     Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
 }
@@ -582,6 +655,7 @@ pub fn run_with_losses(
                 status: "not-implemented".into(),
                 success_percent: None,
                 counts: None,
+                controls: BTreeMap::new(),
                 paper_percent: paper,
                 iterations: None,
                 selected: None,
@@ -646,6 +720,17 @@ pub fn run_with_losses(
             100.0 * summary.success_rate,
             paper.map_or_else(|| "n/a".into(), |p| format!("{p:.1}%"))
         );
+        for (name, c) in Condition::ALL[1..]
+            .iter()
+            .filter_map(|k| Some((k.name(), summary.condition(*k)?)))
+        {
+            eprintln!(
+                "  {name}: {}/{} ({:.1}%)",
+                c.counts.success,
+                c.counts.episodes,
+                100.0 * c.success_rate
+            );
+        }
         // Learning curves and rollout GIFs are also collected at the top of the output folder.
         let mut copies = vec![(
             run_dir.join("learning_curve.png"),
@@ -679,6 +764,7 @@ pub fn run_with_losses(
             status: "measured".into(),
             success_percent: Some(100.0 * summary.success_rate),
             counts: Some(summary.counts),
+            controls: summary.controls.clone(),
             paper_percent: paper,
             iterations: Some(report.iterations),
             selected: report.best.map(|b| (b.iteration, b.val_loss)),
@@ -772,6 +858,7 @@ mod tests {
                     misidentified_task: 1,
                     control_failure: 1,
                 }),
+                controls: BTreeMap::new(),
                 paper_percent: Some(88.9),
                 iterations: Some(1),
                 selected: None,
@@ -782,8 +869,76 @@ mod tests {
             }],
         };
         let md = t.markdown();
-        assert!(md.contains("50.0% 2/4 (paper 88.9%)"), "{md}");
+        assert!(
+            md.contains("50.0% 2/4 (1 misidentified, 1 control) (paper 88.9%)"),
+            "{md}"
+        );
         assert!(md.contains("not run (paper 33.3%)"), "{md}");
         assert_eq!(md.lines().filter(|l| l.starts_with("| ")).count(), 3);
+    }
+
+    #[test]
+    fn markdown_prints_the_controls_beside_the_main_number() {
+        let counts = |episodes, success, misidentified_task| OutcomeCounts {
+            episodes,
+            success,
+            misidentified_task,
+            control_failure: episodes - success - misidentified_task,
+        };
+        let summary = |n: OutcomeCounts, chosen, chosen_target| ConditionSummary {
+            counts: n,
+            success_rate: n.success_rate(),
+            chosen,
+            chosen_target,
+            chosen_target_rate: (chosen > 0).then(|| chosen_target as f64 / chosen as f64),
+        };
+        let adapted = counts(24, 15, 3);
+        let controls: BTreeMap<String, ConditionSummary> = [
+            ("adapted", summary(adapted, 20, 17)),
+            ("unadapted", summary(counts(24, 10, 4), 16, 8)),
+            ("shuffled", summary(counts(24, 2, 18), 22, 3)),
+            ("oracle", summary(counts(24, 18, 1), 0, 0)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        let t = Table1 {
+            preset: "x".into(),
+            seed: 0,
+            scenes: vec!["pushing".into()],
+            rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
+            cells: vec![CellResult {
+                scene: "pushing".into(),
+                row: "daml-temporal".into(),
+                label: "DAML, temporal loss".into(),
+                status: "measured".into(),
+                success_percent: Some(62.5),
+                counts: Some(adapted),
+                controls,
+                paper_percent: Some(88.9),
+                iterations: Some(1),
+                selected: None,
+                seconds: None,
+                run_dir: None,
+                fingerprint: String::new(),
+                eval: None,
+            }],
+        };
+        let md = t.markdown();
+        assert!(
+            md.contains(
+                "62.5% 15/24 (shuffled 8.3%, unadapted 41.7%, oracle 75.0%; 3 misidentified, 6 control) (paper 88.9%)"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "pushing / DAML, temporal loss: adapted 85%, unadapted 50%, shuffled 14%, oracle -"
+            ),
+            "{md}"
+        );
+        // The controls survive a round trip through table1.json.
+        let back: Table1 = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
+        assert_eq!(back, t);
     }
 }
