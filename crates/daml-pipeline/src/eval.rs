@@ -342,8 +342,9 @@ fn recorded_rollout(
     Ok((world.outcome(), world.steps(), demo))
 }
 
-/// The seed of task `task`'s trial `trial` (`u64::MAX`: its human demo); splitmix64 of the
-/// three, kept as it was when the README's numbers were measured.
+/// The seed of task `task`'s trial `trial` (`u64::MAX`: its human demo, `u64::MAX - 1`: the
+/// human demo of its mirrored task, `u64::MAX - 2`: its robot demo); splitmix64 of the three,
+/// kept as it was when the README's numbers were measured.
 fn episode_seed(base: u64, task: usize, trial: u64) -> u64 {
     let mut z = base
         ^ (task as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
@@ -410,6 +411,10 @@ struct RunInfoView {
 
 /// Evaluates the run in `run_dir` on the held-out objects of its scene and writes
 /// `summary.json`, `episodes.json` and GIFs into `out_dir` (default `RUN_DIR/eval`).
+///
+/// With `config.controls`, each task's trials are run under every [`Condition`] from the
+/// same placements; `summary.counts` and `summary.success_rate` stay the adapted numbers and
+/// `summary.controls` holds every condition. GIFs are written for the adapted policy only.
 pub fn evaluate<B: PatchBackend>(
     run_dir: &Path,
     config: &EvalConfig,
@@ -496,9 +501,8 @@ pub fn evaluate<B: PatchBackend>(
         )?;
         for &condition in conditions {
             // The conditioning video (None: no adaptation) and who made it.
-            let video = match condition {
-                Condition::Adapted => Some(human.clone()),
-                Condition::Unadapted => None,
+            let control_video = match condition {
+                Condition::Adapted | Condition::Unadapted => None,
                 Condition::Shuffled => Some(human_demo(
                     &source,
                     &mirrored_task(task)?,
@@ -513,7 +517,11 @@ pub fn evaluate<B: PatchBackend>(
                     episode_seed(config.seed, ti, u64::MAX - 2),
                 )?),
             };
-            let (policy, demonstrator) = match &video {
+            let video = match condition {
+                Condition::Adapted => Some(&human),
+                _ => control_video.as_ref(),
+            };
+            let (policy, demonstrator) = match video {
                 Some(v) => (
                     learner.adapt(&subsample(v, frames)?)?,
                     v.meta.demonstrator.clone(),
