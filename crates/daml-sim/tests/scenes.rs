@@ -233,6 +233,20 @@ fn steer(goal: impl Fn(usize) -> [f64; 3]) -> impl FnMut(&Observation) -> Result
 }
 
 #[test]
+fn experts_choose_the_target_object_or_container() {
+    for scene in SceneKind::ALL {
+        let task = sample_task(scene, scene.default_object_set(), Split::Train, 11).unwrap();
+        let mut world =
+            World::new(&task, Domain::Robot, robot(), &SimConfig::default(), 11).unwrap();
+        assert_eq!(world.chosen(), None, "{} before acting", scene.name());
+        let outcome = run_expert(&mut world).unwrap();
+        assert!(outcome.success(), "{}: {outcome:?}", scene.name());
+        assert_eq!(world.chosen(), Some(0), "{}", scene.name());
+        assert_eq!(world.chosen_id(), Some(task.target), "{}", scene.name());
+    }
+}
+
+#[test]
 fn hovering_by_the_distractor_without_moving_anything_is_a_control_failure() {
     // The tool comes down beside the distractor, much closer to it than to the target, and
     // stays there: no object moves, so nothing says the distractor was chosen (the old rule
