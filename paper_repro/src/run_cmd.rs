@@ -17,7 +17,10 @@ use table1::{RunOptions, Table1Config};
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
     Smoke,
-    /// The CPU reproduction (Table 1 in about 2 hours on 2 cores).
+    /// DAML (temporal loss) on pushing with its controls, in about 10 minutes: the README's
+    /// main command.
+    Quick,
+    /// The CPU reproduction (about 15 minutes per cell, 6 DAML cells, on 2 cores).
     Cpu,
     /// The paper's sizes (days on a CPU).
     Paper,
@@ -27,6 +30,7 @@ impl Preset {
     fn name(self) -> &'static str {
         match self {
             Preset::Smoke => "smoke",
+            Preset::Quick => "quick",
             Preset::Cpu => "cpu",
             Preset::Paper => "paper",
         }

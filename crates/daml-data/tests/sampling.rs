@@ -4,10 +4,12 @@ mod common;
 
 use std::sync::Arc;
 
+use daml_data::augment::rgb_to_hsv;
 use daml_data::file::dequantise;
 use daml_data::{
-    generate, sample_frame_indices, CacheMode, DataError, Dataset, DatasetOptions, Domain,
-    InnerDemo, Manifest, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
+    generate, sample_frame_indices, sample_frame_indices_from_start, CacheMode, ColourAugmentation,
+    DataError, Dataset, DatasetOptions, Domain, InnerDemo, Manifest, MetaBatchSampler,
+    SamplerConfig, Split, StateNormalization,
 };
 use rand::SeedableRng;
 
@@ -45,6 +47,89 @@ fn frame_indices_are_sorted_distinct_when_possible_and_cover_short_demos() {
         assert!(
             (0..30).all(|i| short.contains(&i)),
             "every step of a short demo is used"
+        );
+    }
+}
+
+#[test]
+fn first_step_sampling_always_starts_at_step_zero() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..50 {
+        let idx = sample_frame_indices_from_start(60, 10, &mut rng);
+        assert_eq!(idx.len(), 10);
+        assert_eq!(idx[0], 0);
+        assert!(idx.windows(2).all(|w| w[0] < w[1]) && idx[9] < 60);
+    }
+    assert_eq!(
+        sample_frame_indices_from_start(1, 3, &mut rng),
+        vec![0, 0, 0]
+    );
+}
+
+fn hues_of_saturated_pixels(frames: &daml_core::Frames) -> Vec<(usize, f32)> {
+    let plane = frames.height * frames.width;
+    let mut out = Vec::new();
+    for (k, f) in frames.data.chunks_exact(3 * plane).enumerate() {
+        for p in 0..plane {
+            let [h, s, v] = rgb_to_hsv([f[p], f[plane + p], f[2 * plane + p]]);
+            if s > 0.4 && v > 0.3 {
+                out.push((k * plane + p, h));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn one_hue_shift_per_task_colours_both_of_its_demos() {
+    let (_dir, ds) = dataset(false, 1);
+    let plain = SamplerConfig {
+        normalize_states: false,
+        ..config(2)
+    };
+    let hue_only = SamplerConfig {
+        augmentation: Some(ColourAugmentation {
+            hue: 0.3,
+            saturation: 0.0,
+            value: 0.0,
+        }),
+        ..plain.clone()
+    };
+    assert_eq!(
+        plain.augmentation, None,
+        "no augmentation by default (Table 1)"
+    );
+    let a = MetaBatchSampler::new(ds.clone(), plain)
+        .unwrap()
+        .sample(Split::Train, 2)
+        .unwrap();
+    let b = MetaBatchSampler::new(ds.clone(), hue_only)
+        .unwrap()
+        .sample(Split::Train, 2)
+        .unwrap();
+    for (x, y) in a.tasks.iter().zip(&b.tasks) {
+        let mut shifts = Vec::new();
+        for (fx, fy) in [
+            (&x.human.frames, &y.human.frames),
+            (&x.robot.frames, &y.robot.frames),
+        ] {
+            let before = hues_of_saturated_pixels(fx);
+            let after: std::collections::BTreeMap<_, _> =
+                hues_of_saturated_pixels(fy).into_iter().collect();
+            for (i, h) in before {
+                if let Some(h2) = after.get(&i) {
+                    shifts.push((h2 - h).rem_euclid(1.0));
+                }
+            }
+        }
+        assert!(!shifts.is_empty());
+        let d = shifts[0];
+        assert!(
+            shifts.iter().all(|s| {
+                let e = (s - d).abs();
+                e.min(1.0 - e) < 0.01
+            }),
+            "the human and the robot demo of a task get the same hue shift"
         );
     }
 }
@@ -117,6 +202,7 @@ fn frames_are_in_time_order_and_augmentation_is_training_only() {
         ..config(2)
     };
     let aug = SamplerConfig {
+        augmentation: Some(ColourAugmentation::default()),
         normalize_states: false,
         ..config(2)
     };

@@ -146,6 +146,20 @@ pub struct BestModel {
     /// Its validation task-identification accuracy, where measured.
     #[serde(default)]
     pub id_accuracy: Option<f64>,
+    /// Validation tasks the accuracy was measured on.
+    #[serde(default)]
+    pub id_tasks: Option<usize>,
+}
+
+impl BestModel {
+    /// The identification accuracy when it is above chance (1/2) by more than two standard
+    /// errors of a coin flip over the measured tasks; otherwise chance itself, so that a
+    /// model that does not read the video is never chosen for a lucky draw.
+    pub fn significant_accuracy(&self) -> Option<f64> {
+        let (a, n) = (self.id_accuracy?, self.id_tasks? as f64);
+        let threshold = 0.5 + 2.0 * (0.25 / n.max(1.0)).sqrt();
+        Some(if a > threshold { a } else { 0.5 })
+    }
 }
 
 /// How the model kept in `best.json` is chosen among the validated ones.
@@ -155,8 +169,10 @@ pub enum ModelSelection {
     /// Lowest validation meta-loss (the paper's rule).
     Loss,
     /// Highest task-identification accuracy on the validation tasks (own demo against
-    /// another task's demo), ties broken by the lower validation meta-loss (default: the
-    /// teacher-forced loss hardly measures whether the task was read from the video).
+    /// another task's demo), counted only where it is significantly above chance (see
+    /// [`BestModel::significant_accuracy`]); ties, and models at chance, are decided by the
+    /// lower validation meta-loss (default: the teacher-forced loss hardly measures whether
+    /// the task was read from the video).
     #[default]
     Identification,
 }
@@ -165,7 +181,11 @@ impl ModelSelection {
     /// Whether `candidate` should replace `best`.
     pub fn prefers(self, candidate: &BestModel, best: &BestModel) -> bool {
         let by_loss = candidate.val_loss < best.val_loss;
-        match (self, candidate.id_accuracy, best.id_accuracy) {
+        match (
+            self,
+            candidate.significant_accuracy(),
+            best.significant_accuracy(),
+        ) {
             (ModelSelection::Identification, Some(c), Some(b)) if c != b => c > b,
             _ => by_loss,
         }
@@ -215,6 +235,9 @@ pub struct MetricRecord {
     /// Task identification (validation records with at least two tasks per batch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub identification: Option<Identification>,
+    /// The same measurement on fixed training batches (validation records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_identification: Option<Identification>,
 }
 
 /// What a run did.
@@ -377,6 +400,7 @@ fn record(
 ) -> MetricRecord {
     MetricRecord {
         identification: None,
+        train_identification: None,
         iteration,
         split: split.into(),
         meta_loss: s.meta_loss,
@@ -490,6 +514,7 @@ pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
 struct Validation {
     stats: MetaStepStats,
     id: Option<Identification>,
+    train_id: Option<Identification>,
 }
 
 /// Task identification on the validation batches: every task's robot demo is scored once
@@ -504,6 +529,9 @@ pub struct Identification {
     pub matched_loss: f64,
     /// Mean meta-loss after adapting on another task's demo.
     pub shuffled_loss: f64,
+    /// Validation tasks compared.
+    #[serde(default)]
+    pub tasks: usize,
 }
 
 fn add_stats(sum: &mut MetaStepStats, s: &MetaStepStats) {
@@ -513,15 +541,24 @@ fn add_stats(sum: &mut MetaStepStats, s: &MetaStepStats) {
     sum.inner_loss += s.inner_loss;
 }
 
-fn validate_model<B: PatchBackend>(
+/// Task identification on `batches` fixed batches of `split` (see [`Identification`]), and
+/// the mean meta-loss statistics of those batches.
+fn identification<B: PatchBackend>(
     learner: &Daml<B>,
     sampler: &MetaBatchSampler,
+    split: Split,
     batches: u64,
-) -> Result<Validation> {
+) -> Result<(MetaStepStats, Option<Identification>)> {
     let mut sum = MetaStepStats::default();
     let (mut wins, mut matched, mut shuffled, mut compared) = (0usize, 0.0, 0.0, 0usize);
     for i in 0..batches {
-        let batch = sampler.sample(Split::Validation, i)?;
+        // Training batches for this measurement come from indices training never uses.
+        let index = if split == Split::Train {
+            u64::MAX - i
+        } else {
+            i
+        };
+        let batch = sampler.sample(split, index)?;
         add_stats(&mut sum, &learner.evaluate(&batch)?);
         let n = batch.tasks.len();
         if n < 2 {
@@ -560,9 +597,28 @@ fn validate_model<B: PatchBackend>(
             accuracy: wins as f64 / c,
             matched_loss: matched / c,
             shuffled_loss: shuffled / c,
+            tasks: compared,
         }
     });
-    Ok(Validation { stats, id })
+    Ok((stats, id))
+}
+
+/// Validates the current model: the validation meta-loss and identification, and the same
+/// identification on fixed training batches (a gap between the two is overfitting to the
+/// training objects).
+fn validate_model<B: PatchBackend>(
+    learner: &Daml<B>,
+    val_sampler: &MetaBatchSampler,
+    train_sampler: &MetaBatchSampler,
+    batches: u64,
+) -> Result<Validation> {
+    let (stats, id) = identification(learner, val_sampler, Split::Validation, batches)?;
+    let (_, train_id) = identification(learner, train_sampler, Split::Train, batches)?;
+    Ok(Validation {
+        stats,
+        id,
+        train_id,
+    })
 }
 
 /// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs),
@@ -666,6 +722,13 @@ pub fn train<B: PatchBackend>(
     } else {
         None
     };
+    // Fixed training batches for the identification probe: validation-sized, no augmentation.
+    let train_probe = {
+        let mut c = config.sampler.clone();
+        c.augmentation = None;
+        c.tasks_per_batch = c.tasks_per_batch.min(val_tasks.max(2));
+        MetaBatchSampler::with_normalization(dataset.clone(), c, normalization.clone())?
+    };
     let mut log = MetricsLog::open(
         &run_dir.join("metrics.jsonl"),
         resumed.as_ref().map(|_| start),
@@ -685,15 +748,17 @@ pub fn train<B: PatchBackend>(
     };
     if start == 0 {
         if let Some(vs) = &val_sampler {
-            let v = validate_model(&learner, vs, config.val_batches)?;
+            let v = validate_model(&learner, vs, &train_probe, config.val_batches)?;
             log.push(MetricRecord {
                 identification: v.id,
+                train_identification: v.train_id,
                 ..record(0, "validation", &v.stats, None, 0.0)
             })?;
             best = Some(BestModel {
                 iteration: 0,
                 val_loss: v.stats.meta_loss,
                 id_accuracy: v.id.map(|i| i.accuracy),
+                id_tasks: v.id.map(|i| i.tasks),
             });
             save(&learner, 0, best, &best_path)?;
         }
@@ -750,9 +815,10 @@ pub fn train<B: PatchBackend>(
         last_train = Some(stats.meta_loss);
         if done % config.val_every == 0 || done == config.iterations {
             if let Some(vs) = &val_sampler {
-                let v = validate_model(&learner, vs, config.val_batches)?;
+                let v = validate_model(&learner, vs, &train_probe, config.val_batches)?;
                 log.push(MetricRecord {
                     identification: v.id,
+                    train_identification: v.train_id,
                     ..record(
                         done,
                         "validation",
@@ -767,6 +833,7 @@ pub fn train<B: PatchBackend>(
                     iteration: done,
                     val_loss: v.stats.meta_loss,
                     id_accuracy: v.id.map(|i| i.accuracy),
+                    id_tasks: v.id.map(|i| i.tasks),
                 };
                 if best.is_none_or(|b| config.select_by.prefers(&candidate, &b)) {
                     best = Some(candidate);
@@ -878,6 +945,26 @@ mod tests {
     }
 
     #[test]
+    fn identification_selects_first_and_the_loss_breaks_ties() {
+        // 32 tasks: accuracies up to 0.5 + 2 * sqrt(0.25 / 32) = 0.677 count as chance.
+        let m = |val_loss, id_accuracy| BestModel {
+            iteration: 0,
+            val_loss,
+            id_accuracy,
+            id_tasks: id_accuracy.map(|_| 32),
+        };
+        let by_id = ModelSelection::Identification;
+        assert!(by_id.prefers(&m(0.5, Some(0.8)), &m(0.1, Some(0.5))));
+        assert!(!by_id.prefers(&m(0.1, Some(0.5)), &m(0.5, Some(0.8))));
+        assert!(by_id.prefers(&m(0.5, Some(0.9)), &m(0.1, Some(0.8))));
+        // At chance, a lucky 0.66 does not beat a lower loss.
+        assert!(by_id.prefers(&m(0.1, Some(0.5)), &m(0.2, Some(0.66))));
+        assert!(!by_id.prefers(&m(0.2, Some(0.66)), &m(0.1, Some(0.5))));
+        assert!(by_id.prefers(&m(0.1, None), &m(0.2, None)));
+        assert!(!ModelSelection::Loss.prefers(&m(0.5, Some(1.0)), &m(0.1, Some(0.0))));
+    }
+
+    #[test]
     fn resumed_run_matches_an_uninterrupted_one_and_writes_every_file() {
         let tmp = tempfile::tempdir().unwrap();
         let data = tmp.path().join("data");
@@ -891,9 +978,20 @@ mod tests {
             "checkpoint.json",
             "best.json",
             "learning_curve.png",
+            "identification_curve.png",
             "policy.safetensors",
         ] {
             assert!(straight.join(f).exists(), "{f} missing");
+        }
+        // Every validation record measures task identification (2 validation tasks).
+        let records = read_metrics(&straight.join("metrics.jsonl")).unwrap();
+        let validations: Vec<_> = records.iter().filter(|r| r.split == "validation").collect();
+        assert_eq!(validations.len(), 3, "iterations 0, 2 and 4");
+        for v in validations {
+            let id = v.identification.expect("identification measured");
+            assert!((0.0..=1.0).contains(&id.accuracy));
+            assert!(id.matched_loss.is_finite() && id.shuffled_loss.is_finite());
+            assert!((id.matched_loss - v.meta_loss).abs() <= 1e-4 * v.meta_loss.abs().max(1e-3));
         }
         let split = tmp.path().join("split");
         run(&tiny(2), &data, &split, false).unwrap();

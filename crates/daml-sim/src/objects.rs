@@ -254,6 +254,39 @@ fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     [r + m, g + m, b + m]
 }
 
+/// Scale ranges (checker, stripes, noise, wood, dots) of [`random_material`]'s patterns.
+const FINE_PATTERN_SCALES: [std::ops::Range<f32>; 5] =
+    [25.0..60.0, 20.0..50.0, 20.0..60.0, 30.0..80.0, 30.0..70.0];
+/// Scale ranges of [`object_material`]'s patterns: coarse enough to stay visible at 64x64.
+const COARSE_PATTERN_SCALES: [std::ops::Range<f32>; 5] =
+    [8.0..16.0, 8.0..16.0, 8.0..20.0, 10.0..25.0, 10.0..20.0];
+
+/// One of the procedural patterns (or a solid colour), with a scale drawn from `scales`
+/// (checker, stripes, noise, wood, dots).
+fn random_pattern(rng: &mut ChaCha8Rng, scales: &[std::ops::Range<f32>; 5]) -> Pattern {
+    let kind = rng.random_range(0..6);
+    let range = |i: usize| scales[i].clone();
+    match kind {
+        0 => Pattern::Solid,
+        1 => Pattern::Checker {
+            scale: rng.random_range(range(0)),
+        },
+        2 => Pattern::Stripes {
+            scale: rng.random_range(range(1)),
+            axis: rng.random_range(0..3),
+        },
+        3 => Pattern::Noise {
+            scale: rng.random_range(range(2)),
+        },
+        4 => Pattern::Wood {
+            scale: rng.random_range(range(3)),
+        },
+        _ => Pattern::Dots {
+            scale: rng.random_range(range(4)),
+        },
+    }
+}
+
 /// A random material: two related colours and one of the procedural patterns.
 pub fn random_material(rng: &mut ChaCha8Rng) -> Material {
     let h: f32 = rng.random();
@@ -263,25 +296,7 @@ pub fn random_material(rng: &mut ChaCha8Rng) -> Material {
         rng.random_range(0.2..1.0),
         rng.random_range(0.2..1.0),
     );
-    let pattern = match rng.random_range(0..6) {
-        0 => Pattern::Solid,
-        1 => Pattern::Checker {
-            scale: rng.random_range(25.0..60.0),
-        },
-        2 => Pattern::Stripes {
-            scale: rng.random_range(20.0..50.0),
-            axis: rng.random_range(0..3),
-        },
-        3 => Pattern::Noise {
-            scale: rng.random_range(20.0..60.0),
-        },
-        4 => Pattern::Wood {
-            scale: rng.random_range(30.0..80.0),
-        },
-        _ => Pattern::Dots {
-            scale: rng.random_range(30.0..70.0),
-        },
-    };
+    let pattern = random_pattern(rng, &FINE_PATTERN_SCALES);
     Material {
         colour,
         secondary,
@@ -303,25 +318,7 @@ pub fn object_material(rng: &mut ChaCha8Rng) -> Material {
         rng.random_range(0.5..1.0),
         rng.random_range(0.3..0.55),
     );
-    let pattern = match rng.random_range(0..6) {
-        0 => Pattern::Solid,
-        1 => Pattern::Checker {
-            scale: rng.random_range(8.0..16.0),
-        },
-        2 => Pattern::Stripes {
-            scale: rng.random_range(8.0..16.0),
-            axis: rng.random_range(0..3),
-        },
-        3 => Pattern::Noise {
-            scale: rng.random_range(8.0..20.0),
-        },
-        4 => Pattern::Wood {
-            scale: rng.random_range(10.0..25.0),
-        },
-        _ => Pattern::Dots {
-            scale: rng.random_range(10.0..20.0),
-        },
-    };
+    let pattern = random_pattern(rng, &COARSE_PATTERN_SCALES);
     Material {
         colour,
         secondary,

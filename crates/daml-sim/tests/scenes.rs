@@ -91,7 +91,7 @@ fn seeded_rollouts_are_deterministic_and_match_golden_digests() {
 
 /// Digests recorded from the rollouts above; a change means the simulation changed.
 const GOLDEN: [u64; 4] = [
-    0xe4ce_b3fd_4707_44a1,
+    0x1e7a_b5b8_dcc8_01d3,
     0x37a6_4807_7257_f78e,
     0xf944_ccc6_04f3_f4e1,
     0xf86f_7084_bf92_917b,
@@ -323,7 +323,14 @@ fn recorded_demos_have_consistent_shapes() {
         assert_eq!(demo.actions.dim, scene.action_dim());
         assert_eq!(demo.depth.is_some(), scene.has_depth());
         assert_eq!(demo.gripper.is_empty(), !scene.has_gripper_action());
-        assert_eq!(demo.contact_pose.is_some(), scene == SceneKind::PickPlace);
+        // Every scene with an object to touch records the gripper pose at first contact.
+        assert_eq!(
+            demo.contact_pose.is_some(),
+            matches!(
+                scene,
+                SceneKind::PickPlace | SceneKind::Pushing | SceneKind::SimPush
+            )
+        );
         assert_eq!(demo.final_pose.len(), 9);
         assert_eq!(demo.meta.scene, scene.name());
         assert_eq!(demo.meta.objects, task.object_ids());

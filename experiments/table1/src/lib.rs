@@ -2,7 +2,7 @@
 //! and pick-and-place (RGB-D) from one human demo filmed from the robot's view, on held-out
 //! objects and a novel demonstrator.
 //!
-//! A preset (`presets/{smoke,cpu,paper}.toml`, embedded in the crate) says the scenes, the
+//! A preset (`presets/{smoke,quick,cpu,paper}.toml`, embedded in the crate) says the scenes, the
 //! rows (learners and adaptation losses), the dataset sizes, the meta-training settings and
 //! the evaluation protocol. [`run`] does, for every cell (scene x row):
 //!
@@ -41,8 +41,9 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 /// The presets shipped with the crate.
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 4] = [
     ("smoke", include_str!("../presets/smoke.toml")),
+    ("quick", include_str!("../presets/quick.toml")),
     ("cpu", include_str!("../presets/cpu.toml")),
     ("paper", include_str!("../presets/paper.toml")),
 ];
@@ -799,6 +800,21 @@ mod tests {
                 assert!(p.train.daml.loss.name == "temporal" || p.train.daml.loss.name == "linear");
             }
         }
+    }
+
+    #[test]
+    fn the_quick_cell_is_the_cpu_pushing_temporal_cell() {
+        let cell = |preset: &str| {
+            Table1Config::preset(preset)
+                .unwrap()
+                .plan(preset)
+                .unwrap()
+                .into_iter()
+                .find(|p| p.scene == "pushing" && p.row.key == "daml-temporal")
+                .unwrap()
+        };
+        // Same plan, so a cpu table run into the quick run's directory reuses the cell.
+        assert_eq!(cell("quick"), cell("cpu"));
     }
 
     #[test]
