@@ -510,7 +510,6 @@ pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
 
 /// Validation of the current model: the mean meta-loss statistics, and how well the
 /// adaptation identifies the task from the inner video.
-#[derive(Debug, Clone, Default, PartialEq)]
 struct Validation {
     stats: MetaStepStats,
     id: Option<Identification>,
@@ -541,15 +540,36 @@ fn add_stats(sum: &mut MetaStepStats, s: &MetaStepStats) {
     sum.inner_loss += s.inner_loss;
 }
 
-/// Task identification on `batches` fixed batches of `split` (see [`Identification`]), and
-/// the mean meta-loss statistics of those batches.
+/// The mean meta-loss statistics of the first `batches` validation batches.
+fn validation_stats<B: PatchBackend>(
+    learner: &Daml<B>,
+    sampler: &MetaBatchSampler,
+    batches: u64,
+) -> Result<MetaStepStats> {
+    let mut sum = MetaStepStats::default();
+    for i in 0..batches {
+        add_stats(
+            &mut sum,
+            &learner.evaluate(&sampler.sample(Split::Validation, i)?)?,
+        );
+    }
+    let n = batches as f64;
+    Ok(MetaStepStats {
+        meta_loss: sum.meta_loss / n,
+        bc_loss: sum.bc_loss / n,
+        aux_loss: sum.aux_loss / n,
+        inner_loss: sum.inner_loss / n,
+    })
+}
+
+/// Task identification on `batches` fixed batches of `split` (see [`Identification`]);
+/// `None` when no batch has two tasks to compare.
 fn identification<B: PatchBackend>(
     learner: &Daml<B>,
     sampler: &MetaBatchSampler,
     split: Split,
     batches: u64,
-) -> Result<(MetaStepStats, Option<Identification>)> {
-    let mut sum = MetaStepStats::default();
+) -> Result<Option<Identification>> {
     let (mut wins, mut matched, mut shuffled, mut compared) = (0usize, 0.0, 0.0, 0usize);
     for i in 0..batches {
         // Training batches for this measurement come from indices training never uses.
@@ -559,7 +579,6 @@ fn identification<B: PatchBackend>(
             i
         };
         let batch = sampler.sample(split, index)?;
-        add_stats(&mut sum, &learner.evaluate(&batch)?);
         let n = batch.tasks.len();
         if n < 2 {
             continue;
@@ -584,14 +603,7 @@ fn identification<B: PatchBackend>(
             compared += 1;
         }
     }
-    let n = batches as f64;
-    let stats = MetaStepStats {
-        meta_loss: sum.meta_loss / n,
-        bc_loss: sum.bc_loss / n,
-        aux_loss: sum.aux_loss / n,
-        inner_loss: sum.inner_loss / n,
-    };
-    let id = (compared > 0).then(|| {
+    Ok((compared > 0).then(|| {
         let c = compared as f64;
         Identification {
             accuracy: wins as f64 / c,
@@ -599,8 +611,7 @@ fn identification<B: PatchBackend>(
             shuffled_loss: shuffled / c,
             tasks: compared,
         }
-    });
-    Ok((stats, id))
+    }))
 }
 
 /// Validates the current model: the validation meta-loss and identification, and the same
@@ -612,12 +623,10 @@ fn validate_model<B: PatchBackend>(
     train_sampler: &MetaBatchSampler,
     batches: u64,
 ) -> Result<Validation> {
-    let (stats, id) = identification(learner, val_sampler, Split::Validation, batches)?;
-    let (_, train_id) = identification(learner, train_sampler, Split::Train, batches)?;
     Ok(Validation {
-        stats,
-        id,
-        train_id,
+        stats: validation_stats(learner, val_sampler, batches)?,
+        id: identification(learner, val_sampler, Split::Validation, batches)?,
+        train_id: identification(learner, train_sampler, Split::Train, batches)?,
     })
 }
 

@@ -1131,20 +1131,25 @@ mod tests {
 
     #[test]
     fn an_object_off_the_table_is_named_so() {
-        let mut w = pushing_world();
-        drop_off(&mut w, 1);
-        w.track().unwrap();
-        let o = w.outcome();
-        assert_eq!(o.kind, OutcomeKind::MisidentifiedTask, "{o:?}");
-        assert_eq!(o.reason, "distractor pushed off the table");
-        assert_eq!(w.chosen(), Some(1));
-
-        let mut w = pushing_world();
-        drop_off(&mut w, 0);
-        w.track().unwrap();
-        let o = w.outcome();
-        assert_eq!(o.kind, OutcomeKind::ControlFailure, "{o:?}");
-        assert_eq!(o.reason, "target pushed off the table");
-        assert_eq!(w.chosen(), Some(0));
+        for (i, kind, reason) in [
+            (
+                1,
+                OutcomeKind::MisidentifiedTask,
+                "distractor pushed off the table",
+            ),
+            (
+                0,
+                OutcomeKind::ControlFailure,
+                "target pushed off the table",
+            ),
+        ] {
+            let mut w = pushing_world();
+            drop_off(&mut w, i);
+            w.track().unwrap();
+            let o = w.outcome();
+            assert_eq!(o.kind, kind, "{o:?}");
+            assert_eq!(o.reason, reason);
+            assert_eq!(w.chosen(), Some(i));
+        }
     }
 }
