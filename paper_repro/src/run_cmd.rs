@@ -17,10 +17,10 @@ use table1::{RunOptions, Table1Config};
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
     Smoke,
-    /// DAML (temporal loss) on pushing with its controls, in about 10 minutes: the README's
+    /// DAML (temporal loss) on pushing with its controls, in about 26 minutes: the README's
     /// main command.
     Quick,
-    /// The CPU reproduction (about 15 minutes per cell, 6 DAML cells, on 2 cores).
+    /// The CPU reproduction (about 26 minutes per cell, 6 DAML cells, on 2 cores).
     Cpu,
     /// The paper's sizes (days on a CPU).
     Paper,

@@ -3,10 +3,10 @@
 //! goal); the robot demo's frames are blank and its actions point from the robot state to
 //! the goal. Only adaptation on the human video can tell the policy where to go.
 
+mod support;
+
 use burn_ndarray::NdArray;
-use daml_core::{
-    DemoMeta, Frames, HumanDemo, MetaBatch, MetaLearner, RobotDemo, Sequence, TaskDemos, TaskInfo,
-};
+use daml_core::{Frames, MetaBatch, MetaLearner, TaskDemos};
 use daml_learners::{AdamConfig, Daml, DamlConfig, LossSelection};
 use daml_nn::{ConvLayerConfig, PolicyConfig};
 use rand::{Rng, SeedableRng};
@@ -43,37 +43,13 @@ fn task(rng: &mut ChaCha8Rng, id: usize) -> TaskDemos {
     }
     let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
     let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
-    TaskDemos {
-        task: TaskInfo {
-            id: format!("goal-{id}"),
-            scene: "synthetic".into(),
-            objects: vec![],
-        },
-        human: HumanDemo {
-            frames,
-            depth: None,
-            meta: DemoMeta::default(),
-        },
-        robot: RobotDemo {
-            frames: Frames::zeros(T, 3, SIZE, SIZE),
-            depth: None,
-            states: Sequence {
-                t: T,
-                dim: 2,
-                data: states,
-            },
-            actions: Sequence {
-                t: T,
-                dim: 2,
-                data: actions,
-            },
-            gripper: vec![],
-            final_pose: vec![],
-            contact_pose: None,
-            meta: DemoMeta::default(),
-        },
-        inner_actions: None,
-    }
+    support::synthetic_task(
+        format!("goal-{id}"),
+        frames,
+        Frames::zeros(T, 3, SIZE, SIZE),
+        states,
+        actions,
+    )
 }
 
 fn batch(rng: &mut ChaCha8Rng, n: usize) -> MetaBatch {

@@ -104,6 +104,13 @@ pub struct PolicyConfig {
     /// stand-in for the paper's VGG-19 initialisation, see `colour_filters`). A
     /// `first_conv_weights` file, when given, replaces either.
     pub first_conv_init: FirstConvInit,
+    /// A per-channel gate on the feature points (`feature_gate`, `[C]`, starting at 1,
+    /// adapted in the inner step): `f_c <- g_c * f_c` before the pose heads and the fully
+    /// connected layers. Not in the paper. It gives the inner step a direct way to pick
+    /// one object's channel: the inner gradient of `g_c` depends on channel `c`'s feature
+    /// points alone, whereas the adapted fully connected weights only see the *positions*
+    /// of the video's objects, which differ from the robot scene's. Default false.
+    pub feature_gate: bool,
 }
 
 /// The starting point of the first conv layer.
@@ -155,6 +162,7 @@ impl Default for PolicyConfig {
             first_conv_weights: None,
             soft_argmax_scale: None,
             first_conv_init: FirstConvInit::Random,
+            feature_gate: false,
         }
     }
 }

@@ -60,6 +60,7 @@ pub struct ConvPolicy {
     depth: Option<ConvIdx>,
     bias_transform: Option<usize>,
     soft_argmax_scale: Option<usize>,
+    feature_gate: Option<usize>,
     poses: Vec<(usize, usize)>,
     fc: Vec<(usize, usize)>,
     head: HeadIdx,
@@ -155,6 +156,9 @@ impl ConvPolicy {
                 Init::Constant { value: scale.ln() },
             )
         });
+        let feature_gate = config
+            .feature_gate
+            .then(|| s.push("feature_gate".into(), &[f / 2], true, Init::Ones));
         let bias_transform = (config.bias_transform_dim > 0).then(|| {
             s.push(
                 "bias_transform".into(),
@@ -206,6 +210,7 @@ impl ConvPolicy {
             depth,
             bias_transform,
             soft_argmax_scale,
+            feature_gate,
             poses,
             fc,
             head,
@@ -296,7 +301,13 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
         if let Some(i) = self.soft_argmax_scale {
             x = x * params.tensors()[i].clone().exp().reshape([1, 1, 1, 1, 1]);
         }
-        let features = spatial_soft_argmax(x);
+        let mut features = spatial_soft_argmax(x);
+        if let Some(g) = self.feature_gate {
+            // [R, C] -> [R, 1, 2C]: the same gate on a channel's x and y.
+            let gate = params.tensors()[g].clone();
+            let [r, c] = gate.dims();
+            features = features * Tensor::cat(vec![gate.clone(), gate], 1).reshape([r, 1, 2 * c]);
+        }
         let poses: Vec<Tensor<B, 3>> = self
             .poses
             .iter()

@@ -328,7 +328,14 @@ impl DemoSource for SimSource {
 
 /// Smallest hue difference (turns) between the objects of one task, so the target can be told
 /// from the distractors by colour, as distinct real objects can be by their looks.
-pub const MIN_TASK_HUE_DISTANCE: f32 = 0.1;
+///
+/// 0.25 (a quarter turn, 90 degrees), up from 0.1: at 0.1, two objects of a task were often
+/// two greens or two blues that the shading at 64x64 nearly merges, and on the synthetic
+/// "which object" probe (`daml-learners/examples/which_object.rs`) DAML did not learn to
+/// identify targets 0.1 turn from their distractors in 1,000 iterations (53 %, chance 50 %)
+/// but did at 0.3 (89-92 % from iteration 250). With three objects a task (placing,
+/// pick-and-place) a quarter turn still leaves room: three hues can be a third apart.
+pub const MIN_TASK_HUE_DISTANCE: f32 = 0.25;
 
 /// `count` distractors for `target` from `ids`, whose base hues differ from the target's and
 /// from each other's by at least [`MIN_TASK_HUE_DISTANCE`] (relaxed after many draws, so a

@@ -1,0 +1,331 @@
+//! The synthetic "which object?" problem, shared by `tests/which_object.rs` and
+//! `examples/which_object.rs`: task identification, the decision Table 1 turns on, without
+//! a simulator or a renderer.
+//!
+//! Each task has two coloured squares, a target and a distractor (from a palette of six
+//! colours, or random hues a set distance apart). The robot demo's frames show both
+//! squares at random places; its actions point from the robot state to the target. The
+//! action-free human video shows the same two squares at other places and a white hand
+//! moving onto the target. Only the video says which square is the target, so the policy
+//! can only lower its loss below the two-way average by reading it.
+
+use burn_ndarray::NdArray;
+use daml_core::{Frames, MetaBatch, MetaLearner, TaskDemos};
+use daml_learners::{AdamConfig, Daml, DamlConfig, LossSelection};
+use daml_nn::{ActionHeadConfig, ConvLayerConfig, PolicyConfig, RegressionLoss};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The base backend.
+pub type B = NdArray<f32>;
+
+const T: usize = 10;
+const PALETTE: [[f32; 3]; 6] = [
+    [1.0, 0.1, 0.1],
+    [0.1, 0.9, 0.1],
+    [0.2, 0.3, 1.0],
+    [1.0, 0.9, 0.1],
+    [0.9, 0.1, 0.9],
+    [0.1, 0.9, 0.9],
+];
+
+/// The problem and learner settings.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Adaptation loss (`temporal` or `linear`).
+    pub loss: String,
+    /// Initial inner step size (meta-learned).
+    pub alpha: f32,
+    /// Inner steps.
+    pub steps: usize,
+    /// Filters per conv layer.
+    pub filters: usize,
+    /// Image side in pixels.
+    pub size: usize,
+    /// Seed of the learner and of the training tasks.
+    pub seed: u64,
+    /// `PolicyConfig::feature_gate`.
+    pub gate: bool,
+    /// Colours: `None` the six-colour palette, `Some(d)` random hues at least `d` turns apart.
+    pub hue_distance: Option<f32>,
+    /// Robot frames show the arm moving along a straight path to the target.
+    pub arm: bool,
+    /// A 20-mode mixture action head instead of regression.
+    pub mixture: bool,
+    /// The cpu preset's conv stack (3x3, strides 2, 2, 1) instead of two stride-1 layers.
+    pub paper_convs: bool,
+}
+
+impl Default for Problem {
+    /// Six colours, 16x16 pixels, two stride-1 conv layers of 8 filters, temporal loss.
+    fn default() -> Self {
+        Problem {
+            loss: "temporal".into(),
+            alpha: 0.1,
+            steps: 1,
+            filters: 8,
+            size: 16,
+            seed: 1,
+            gate: false,
+            hue_distance: None,
+            arm: false,
+            mixture: false,
+            paper_convs: false,
+        }
+    }
+}
+
+/// Side of a square in pixels: an eighth of the image, at least 2.
+fn side(size: usize) -> usize {
+    (size / 8).max(2)
+}
+
+/// Two non-overlapping square positions (top-left pixels).
+fn places(rng: &mut ChaCha8Rng, size: usize) -> [[usize; 2]; 2] {
+    let q = side(size);
+    loop {
+        let mut p = || {
+            [
+                rng.random_range(0..=size - q),
+                rng.random_range(0..=size - q),
+            ]
+        };
+        let (a, b) = (p(), p());
+        if a[0].abs_diff(b[0]) > q + 1 || a[1].abs_diff(b[1]) > q + 1 {
+            return [a, b];
+        }
+    }
+}
+
+fn paint(frames: &mut Frames, t: usize, at: [usize; 2], colour: [f32; 3]) {
+    let s = frames.width;
+    let q = side(s);
+    for (c, v) in colour.iter().enumerate() {
+        for dy in 0..q {
+            for dx in 0..q {
+                frames.data[((t * 3 + c) * s + at[1] + dy) * s + at[0] + dx] = *v;
+            }
+        }
+    }
+}
+
+fn scene(size: usize, at: [[usize; 2]; 2], colours: [[f32; 3]; 2]) -> Frames {
+    let mut f = Frames::zeros(T, 3, size, size);
+    f.data.iter_mut().for_each(|v| *v = 0.3);
+    for t in 0..T {
+        for k in 0..2 {
+            paint(&mut f, t, at[k], colours[k]);
+        }
+    }
+    f
+}
+
+/// Image position in [-1, 1] of a square's centre.
+fn centre(at: [usize; 2], size: usize) -> [f32; 2] {
+    let q = side(size) as f32;
+    at.map(|p| (p as f32 + q / 2.0) / size as f32 * 2.0 - 1.0)
+}
+
+pub fn task(rng: &mut ChaCha8Rng, o: &Problem, colours: [[f32; 3]; 2]) -> TaskDemos {
+    let size = o.size;
+    // Human video: squares elsewhere, a white hand moving onto the target.
+    let human_at = places(rng, size);
+    let mut human = scene(size, human_at, colours);
+    let q = side(size);
+    let start = [
+        rng.random_range(0..=size - q),
+        rng.random_range(0..=size - q),
+    ];
+    for t in 0..T {
+        let a = t as f32 / (T - 1) as f32;
+        let hand = [0, 1].map(|i| {
+            (start[i] as f32 + a * (human_at[0][i] as f32 - start[i] as f32)).round() as usize
+        });
+        paint(&mut human, t, hand, [1.0, 1.0, 1.0]);
+    }
+    // Robot demo: the squares, and actions from the state to the target.
+    let robot_at = places(rng, size);
+    let goal = centre(robot_at[0], size);
+    let mut robot = scene(size, robot_at, colours);
+    let states: Vec<f32> = if o.arm {
+        // A straight path from a random start towards the target, shown in the frames.
+        let start = [
+            rng.random_range(-1.0f32..1.0),
+            rng.random_range(-1.0f32..1.0),
+        ];
+        let mut states = Vec::with_capacity(T * 2);
+        for t in 0..T {
+            let a = 0.8 * t as f32 / (T - 1) as f32;
+            let p = [0, 1].map(|i| start[i] + a * (goal[i] - start[i]));
+            let px = p.map(|v| (((v + 1.0) / 2.0) * (size - q) as f32).round() as usize);
+            paint(&mut robot, t, px, [0.6, 0.6, 0.6]);
+            states.extend(p);
+        }
+        states
+    } else {
+        (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect()
+    };
+    let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
+    super::synthetic_task("which".into(), human, robot, states, actions)
+}
+
+fn hsv(h: f32) -> [f32; 3] {
+    let (s, v) = (0.8f32, 0.9f32);
+    let k = |n: f32| {
+        let k = (n + h * 6.0) % 6.0;
+        v - v * s * k.min(4.0 - k).clamp(0.0, 1.0)
+    };
+    [k(5.0), k(3.0), k(1.0)]
+}
+
+pub fn colours(rng: &mut ChaCha8Rng, o: &Problem) -> [[f32; 3]; 2] {
+    match o.hue_distance {
+        None => {
+            let a = rng.random_range(0..PALETTE.len());
+            let b = (a + rng.random_range(1..PALETTE.len())) % PALETTE.len();
+            [PALETTE[a], PALETTE[b]]
+        }
+        Some(d) => loop {
+            let (a, b) = (rng.random_range(0.0f32..1.0), rng.random_range(0.0f32..1.0));
+            let dist = (a - b).abs().min(1.0 - (a - b).abs());
+            if dist >= d {
+                return [hsv(a), hsv(b)];
+            }
+        },
+    }
+}
+
+pub fn config(o: &Problem) -> DamlConfig {
+    DamlConfig {
+        policy: PolicyConfig {
+            image_height: o.size,
+            image_width: o.size,
+            conv: if o.paper_convs {
+                [2, 2, 1]
+                    .map(|stride| ConvLayerConfig {
+                        filters: o.filters,
+                        kernel: 3,
+                        stride,
+                    })
+                    .to_vec()
+            } else {
+                vec![
+                    ConvLayerConfig {
+                        filters: o.filters,
+                        kernel: 3,
+                        stride: 1,
+                    };
+                    2
+                ]
+            },
+            state_dim: 2,
+            bias_transform_dim: 8,
+            hidden: vec![32, 32],
+            action_dim: 2,
+            soft_argmax_scale: Some(4.0),
+            feature_gate: o.gate,
+            action_head: if o.mixture {
+                ActionHeadConfig::Mixture {
+                    modes: 20,
+                    test_samples: 1,
+                }
+            } else {
+                ActionHeadConfig::Regression {
+                    loss: RegressionLoss::Mse,
+                }
+            },
+            ..PolicyConfig::default()
+        },
+        loss: LossSelection {
+            name: o.loss.clone(),
+            options: serde_json::Value::Null,
+        },
+        inner_lr: o.alpha,
+        learn_inner_lr: true,
+        inner_steps: o.steps,
+        adam: AdamConfig {
+            lr: 2e-3,
+            ..AdamConfig::default()
+        },
+        seed: o.seed,
+        ..DamlConfig::default()
+    }
+}
+
+/// One held-out task and its mirrored twin (the same squares, roles swapped).
+pub struct HeldOut {
+    /// The task.
+    pub own: TaskDemos,
+    /// The mirrored task, whose human video is the shuffled control.
+    pub mirrored: TaskDemos,
+}
+
+/// `n` held-out tasks from their own seed.
+pub fn held_out(o: &Problem, n: usize) -> Vec<HeldOut> {
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    (0..n)
+        .map(|_| {
+            let c = colours(&mut rng, o);
+            let own = task(&mut rng, o, c);
+            let mirrored = task(&mut rng, o, [c[1], c[0]]);
+            HeldOut { own, mirrored }
+        })
+        .collect()
+}
+
+/// A meta-batch of `n` fresh training tasks.
+pub fn training_batch(rng: &mut ChaCha8Rng, o: &Problem, n: usize) -> MetaBatch {
+    MetaBatch {
+        tasks: (0..n)
+            .map(|_| {
+                let c = colours(rng, o);
+                task(rng, o, c)
+            })
+            .collect(),
+    }
+}
+
+/// Mean held-out behavioural-cloning losses and the identification rate.
+#[derive(Debug, Clone, Copy)]
+pub struct Measure {
+    /// After adapting on the task's own video.
+    pub own: f64,
+    /// After adapting on the mirrored task's video.
+    pub mirrored: f64,
+    /// Theta, no inner step.
+    pub unadapted: f64,
+    /// Share of tasks where the own video gives the lower loss (chance 0.5).
+    pub identification: f64,
+}
+
+fn single(t: TaskDemos) -> MetaBatch {
+    MetaBatch { tasks: vec![t] }
+}
+
+/// Measures `learner` on the held-out tasks.
+pub fn measure(learner: &Daml<B>, test: &[HeldOut]) -> Measure {
+    let (mut own, mut mirrored, mut unadapted, mut wins) = (0.0, 0.0, 0.0, 0);
+    for t in test {
+        let a = learner.evaluate(&single(t.own.clone())).unwrap().bc_loss;
+        let swapped = TaskDemos {
+            human: t.mirrored.human.clone(),
+            ..t.own.clone()
+        };
+        let m = learner.evaluate(&single(swapped)).unwrap().bc_loss;
+        let u = learner
+            .outer_objective(&learner.theta(), &single(t.own.clone()))
+            .unwrap()
+            .bc_loss;
+        own += a;
+        mirrored += m;
+        unadapted += u;
+        wins += usize::from(a < m);
+    }
+    let n = test.len() as f64;
+    Measure {
+        own: own / n,
+        mirrored: mirrored / n,
+        unadapted: unadapted / n,
+        identification: wins as f64 / n,
+    }
+}

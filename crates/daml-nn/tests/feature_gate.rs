@@ -1,0 +1,101 @@
+//! The per-channel feature gate: an adapted `[C]` parameter that scales each channel's
+//! feature point before the pose heads and the fully connected layers.
+
+use burn_ndarray::NdArray;
+use burn_tensor::{Tensor, TensorData};
+use daml_core::{Observations, ParamSet, Policy};
+use daml_nn::{ConvLayerConfig, ConvPolicy, PolicyConfig};
+
+type B = NdArray<f32>;
+
+fn policy(feature_gate: bool) -> ConvPolicy {
+    ConvPolicy::new(PolicyConfig {
+        image_height: 8,
+        image_width: 8,
+        conv: vec![ConvLayerConfig {
+            filters: 3,
+            kernel: 3,
+            stride: 1,
+        }],
+        hidden: vec![4],
+        action_dim: 2,
+        state_dim: 2,
+        bias_transform_dim: 0,
+        feature_gate,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+fn clip() -> Observations<B> {
+    let device = Default::default();
+    let data: Vec<f32> = (0..2 * 3 * 64)
+        .map(|i| ((i * 37) % 11) as f32 / 11.0)
+        .collect();
+    Observations {
+        rgb: Tensor::from_data(TensorData::new(data, [1, 2, 3, 8, 8]), &device),
+        depth: None,
+        state: Tensor::zeros([1, 2, 2], &device),
+    }
+}
+
+fn features(p: &ConvPolicy, params: &ParamSet<B>) -> Vec<f32> {
+    p.forward(params, &clip())
+        .features
+        .into_data()
+        .to_vec()
+        .unwrap()
+}
+
+#[test]
+fn the_gate_is_one_adapted_scale_per_channel_and_starts_as_the_identity() {
+    let gated = policy(true);
+    let spec = gated
+        .specs()
+        .iter()
+        .find(|s| s.name == "feature_gate")
+        .cloned()
+        .expect("feature_gate parameter");
+    assert_eq!(spec.shape, vec![3]);
+    assert!(spec.adapt, "the inner step must adapt the gate");
+    assert!(policy(false)
+        .specs()
+        .iter()
+        .all(|s| s.name != "feature_gate"));
+
+    // With the gate at 1 the feature points are those of the ungated policy.
+    let device = Default::default();
+    let gated_params: ParamSet<B> = gated.init_values(5).unwrap().to_param_set(&device);
+    let plain = policy(false);
+    let plain_params: ParamSet<B> = plain.init_values(5).unwrap().to_param_set(&device);
+    assert_eq!(
+        features(&gated, &gated_params),
+        features(&plain, &plain_params)
+    );
+}
+
+#[test]
+fn a_gate_value_scales_its_channels_x_and_y() {
+    let p = policy(true);
+    let device = Default::default();
+    let mut values = p.init_values(5).unwrap();
+    let before: ParamSet<B> = values.to_param_set(&device);
+    let f0 = features(&p, &before);
+    let i = p
+        .specs()
+        .iter()
+        .position(|s| s.name == "feature_gate")
+        .unwrap();
+    values.values[i] = vec![1.0, 0.0, 2.0];
+    let after: ParamSet<B> = values.to_param_set(&device);
+    let f1 = features(&p, &after);
+    // [N, T, 2C]: the C x-coordinates, then the C y-coordinates, per frame.
+    for t in 0..2 {
+        for (c, g) in [1.0f32, 0.0, 2.0].into_iter().enumerate() {
+            for axis in 0..2 {
+                let k = t * 6 + axis * 3 + c;
+                assert!((f1[k] - g * f0[k]).abs() < 1e-6, "frame {t} channel {c}");
+            }
+        }
+    }
+}
