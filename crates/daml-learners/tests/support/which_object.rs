@@ -304,18 +304,17 @@ fn single(t: TaskDemos) -> MetaBatch {
 
 /// Measures `learner` on the held-out tasks.
 pub fn measure(learner: &Daml<B>, test: &[HeldOut]) -> Measure {
+    let theta = learner.theta();
     let (mut own, mut mirrored, mut unadapted, mut wins) = (0.0, 0.0, 0.0, 0);
     for t in test {
-        let a = learner.evaluate(&single(t.own.clone())).unwrap().bc_loss;
+        let own_batch = single(t.own.clone());
+        let a = learner.evaluate(&own_batch).unwrap().bc_loss;
         let swapped = TaskDemos {
             human: t.mirrored.human.clone(),
             ..t.own.clone()
         };
         let m = learner.evaluate(&single(swapped)).unwrap().bc_loss;
-        let u = learner
-            .outer_objective(&learner.theta(), &single(t.own.clone()))
-            .unwrap()
-            .bc_loss;
+        let u = learner.outer_objective(&theta, &own_batch).unwrap().bc_loss;
         own += a;
         mirrored += m;
         unadapted += u;
