@@ -3,9 +3,11 @@
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use burn_ndarray::NdArray;
 use daml_core::{dummy::dummy_meta_batch, MetaLearner};
 use daml_learners::{Daml, DamlConfig};
+use daml_nn::PatchBackend;
+
+use crate::backend::{BackendKind, OnBackend};
 
 /// Arguments of `paper_repro bench`.
 #[derive(Debug, clap::Args)]
@@ -31,7 +33,27 @@ enum BenchWhat {
         /// Frames per demo.
         #[arg(long, default_value_t = 20)]
         frames: usize,
+        /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
+        #[arg(long, value_enum, default_value = "ndarray")]
+        backend: BackendKind,
     },
+}
+
+/// The meta-step benchmark's settings, run on the chosen backend.
+struct MetaStep {
+    preset: String,
+    steps: usize,
+    tasks: usize,
+    frames: usize,
+    backend: BackendKind,
+}
+
+impl OnBackend for MetaStep {
+    type Output = ();
+
+    fn run<B: PatchBackend>(self) -> Result<()> {
+        meta_step::<B>(&self)
+    }
 }
 
 /// Runs the benchmark.
@@ -42,11 +64,19 @@ pub fn run(args: BenchArgs) -> Result<()> {
             steps,
             tasks,
             frames,
-        } => meta_step(&preset, steps, tasks, frames),
+            backend,
+        } => backend.run(MetaStep {
+            preset,
+            steps,
+            tasks,
+            frames,
+            backend,
+        }),
     }
 }
 
-fn meta_step(preset: &str, steps: usize, tasks: usize, frames: usize) -> Result<()> {
+fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
+    let (preset, steps, tasks, frames) = (m.preset.as_str(), m.steps, m.tasks, m.frames);
     if preset != "small" {
         bail!("unknown bench preset '{preset}' (available: small)");
     }
@@ -56,7 +86,7 @@ fn meta_step(preset: &str, steps: usize, tasks: usize, frames: usize) -> Result<
     let config = DamlConfig::default();
     let device = Default::default();
     let mut learner =
-        Daml::<NdArray<f32>>::new(config.clone(), &device).context("building the learner")?;
+        Daml::<B>::new(config.clone(), &device).context("building the learner")?;
     let p = &config.policy;
     assert_eq!(p.image_height, p.image_width);
     let batch = dummy_meta_batch(tasks, frames, p.image_height, p.state_dim, p.action_dim, 0);
@@ -80,6 +110,7 @@ fn meta_step(preset: &str, steps: usize, tasks: usize, frames: usize) -> Result<
     let line = serde_json::json!({
         "bench": "meta-step",
         "preset": preset,
+        "backend": m.backend.name(),
         "tasks": tasks,
         "frames": frames,
         "steps": steps,

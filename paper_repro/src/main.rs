@@ -5,6 +5,7 @@
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
 //! evaluation) and `table1` (Table 1 of the paper, from data generation to the table).
 
+mod backend;
 mod bench_cmd;
 mod data_cmd;
 mod run_cmd;

@@ -6,11 +6,13 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use daml_pipeline::train::TrainOptions;
+use daml_nn::PatchBackend;
 use daml_pipeline::{
-    evaluate, export_safetensors, read_checkpoint, train, Condition, CpuBackend, EvalConfig,
-    TrainConfig,
+    evaluate, export_safetensors, read_checkpoint, train, Condition, EvalConfig, TrainConfig,
 };
 use table1::{RunOptions, Table1Config};
+
+use crate::backend::{BackendKind, OnBackend};
 
 /// Size presets shared by `train` and `table1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -70,6 +72,9 @@ pub struct TrainArgs {
     /// Continue a run from its checkpoint.
     #[arg(long)]
     resume: bool,
+    /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value = "ndarray")]
+    backend: BackendKind,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -106,6 +111,9 @@ pub struct EvalArgs {
     /// Output folder (default RUN/eval).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value = "ndarray")]
+    backend: BackendKind,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -158,6 +166,9 @@ pub struct Table1Args {
     /// Run only these scenes (repeat or comma-separate; default: all of the preset's).
     #[arg(long, value_delimiter = ',')]
     scene: Vec<String>,
+    /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value = "ndarray")]
+    backend: BackendKind,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -184,8 +195,20 @@ fn preset_train_config(
     Ok(plan.train.clone())
 }
 
-/// Runs `paper_repro train`.
+/// Runs `paper_repro train` on the chosen backend.
 pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
+    a.backend.run(a)
+}
+
+impl OnBackend for TrainArgs {
+    type Output = ();
+
+    fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
+        train_on::<B>(self)
+    }
+}
+
+fn train_on<B: PatchBackend>(a: TrainArgs) -> anyhow::Result<()> {
     let mut config = match &a.config {
         Some(path) => daml_core::read_toml_config::<TrainConfig>(path)?,
         None => preset_train_config(a.preset, &a.scene, &a.learner, &a.loss)?,
@@ -209,7 +232,7 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
             a.scene
         );
     }
-    let losses = daml_losses::builtin_losses::<CpuBackend>();
+    let losses = daml_losses::builtin_losses::<B>();
     let report = train(
         &config,
         &a.data,
@@ -241,8 +264,20 @@ pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `paper_repro eval`.
+/// Runs `paper_repro eval` on the chosen backend.
 pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
+    a.backend.run(a)
+}
+
+impl OnBackend for EvalArgs {
+    type Output = ();
+
+    fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
+        eval_on::<B>(self)
+    }
+}
+
+fn eval_on<B: PatchBackend>(a: EvalArgs) -> anyhow::Result<()> {
     let config = EvalConfig {
         trials: a.trials,
         max_tasks: a.max_tasks,
@@ -252,7 +287,7 @@ pub fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
         controls: !a.no_controls,
         ..Default::default()
     };
-    let losses = daml_losses::builtin_losses::<CpuBackend>();
+    let losses = daml_losses::builtin_losses::<B>();
     let s = evaluate(
         &a.run,
         &config,
@@ -324,8 +359,20 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `paper_repro table1`.
+/// Runs `paper_repro table1` on the chosen backend.
 pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
+    a.backend.run(a)
+}
+
+impl OnBackend for Table1Args {
+    type Output = ();
+
+    fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
+        table1_on::<B>(self)
+    }
+}
+
+fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
     let mut config = match &a.config {
         Some(p) => Table1Config::from_file(p)?,
         None => Table1Config::preset(a.preset.name())?,
@@ -340,7 +387,7 @@ pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("out/table1-{}", config.preset)));
-    let table = table1::run(
+    let table = table1::run_on::<B>(
         &config,
         &RunOptions {
             out: out.clone(),

@@ -16,7 +16,7 @@ pub mod weights;
 pub use config::{
     ActionHeadConfig, AuxPose, ConvLayerConfig, FirstConvInit, PolicyConfig, RegressionLoss,
 };
-pub use patches::{PatchBackend, PatchSpec};
+pub use patches::{col2im_reference, im2col_reference, PatchBackend, PatchSpec};
 pub use policy::{most_probable_sample, ConvPolicy};
 
 /// Errors of the policy network crate.

@@ -7,7 +7,25 @@
 //! `Autodiff<B>` the backward of `im2col` is `B::col2im` and the backward of `col2im` is
 //! `B::im2col`. Both are linear, so this is exact at every order of nested autodiff.
 //!
-//! Another backend (a GPU one) joins by implementing [`PatchBackend`] for itself.
+//! # Any backend
+//!
+//! The trait's methods have default bodies, [`im2col_reference`] and [`col2im_reference`],
+//! written with burn tensor ops only (zero padding, one stepped slice per kernel tap and a
+//! stack for im2col; for col2im, each tap's columns added into its strided window of a
+//! zero-filled padded frame with `slice_assign`, then the padding cropped). Any
+//! `B: Backend` therefore joins with one line,
+//!
+//! ```text
+//! impl daml_nn::PatchBackend for MyBackend {}
+//! ```
+//!
+//! (which must live in this crate: the orphan rule), and `Autodiff<Autodiff<MyBackend>>`
+//! works through the `Autodiff<B>` impl, whose forward and backward ops call those two
+//! bodies of `MyBackend`. The `NdArray` impl keeps its direct loops (the fast op), and the
+//! `wgpu` cargo feature adds burn-wgpu's `Wgpu` backend this way. The reference functions are
+//! public and generic over any backend, autodiff ones included, so
+//! `crates/daml-nn/tests/patch_fallback.rs` compares them with the fast op on `NdArray`:
+//! values, and first- and second-order gradients through `Autodiff<Autodiff<NdArray>>`.
 
 use burn_autodiff::{
     checkpoint::{base::Checkpointer, strategy::CheckpointStrategy},
@@ -18,7 +36,10 @@ use burn_autodiff::{
 use burn_ndarray::{
     FloatNdArrayElement, IntNdArrayElement, NdArray, NdArrayTensor, QuantElement, SharedArray,
 };
-use burn_tensor::{backend::Backend, ops::FloatTensor, DType, Tensor, TensorData, TensorPrimitive};
+use burn_tensor::{
+    backend::Backend, ops::FloatTensor, ops::PadMode, DType, Slice, Tensor, TensorCreationOptions,
+    TensorData, TensorPrimitive,
+};
 
 /// Geometry of an im2col over frames `[N, C, T, H, W]` with square kernel `k`, stride `s`
 /// and zero padding `p`; the columns are `[N, C*k*k, T*Ho*Wo]`.
@@ -108,20 +129,124 @@ impl PatchSpec {
 }
 
 /// A backend with the im2col op pair.
+///
+/// The default bodies are the tensor-op fallback ([`im2col_reference`],
+/// [`col2im_reference`]); `NdArray` and `Autodiff<B>` override them.
 pub trait PatchBackend: Backend {
     /// `frames [N, C, T, H, W] -> cols [N, C*k*k, T*Ho*Wo]`.
-    fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self>;
+    fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        im2col_reference::<Self>(float(frames), spec)
+            .into_primitive()
+            .tensor()
+    }
+
     /// The adjoint of [`PatchBackend::im2col`]: `cols -> frames`, summing overlapping taps.
-    fn col2im(cols: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self>;
+    fn col2im(cols: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
+        col2im_reference::<Self>(float(cols), spec)
+            .into_primitive()
+            .tensor()
+    }
 }
 
 /// im2col on a tensor.
 pub fn im2col<B: PatchBackend>(frames: Tensor<B, 5>, spec: PatchSpec) -> Tensor<B, 3> {
     debug_assert_eq!(frames.dims(), spec.frames_shape());
-    Tensor::from_primitive(TensorPrimitive::Float(B::im2col(
-        frames.into_primitive().tensor(),
-        spec,
-    )))
+    float(B::im2col(frames.into_primitive().tensor(), spec))
+}
+
+/// col2im (the adjoint of [`im2col`]) on a tensor.
+pub fn col2im<B: PatchBackend>(cols: Tensor<B, 3>, spec: PatchSpec) -> Tensor<B, 5> {
+    debug_assert_eq!(cols.dims(), spec.cols_shape());
+    float(B::col2im(cols.into_primitive().tensor(), spec))
+}
+
+/// A float primitive as a tensor.
+fn float<B: Backend, const D: usize>(t: FloatTensor<B>) -> Tensor<B, D> {
+    Tensor::from_primitive(TensorPrimitive::Float(t))
+}
+
+/// The `[.., .., .., rows, cols]` window of kernel tap `(ki, kj)` in the zero-padded
+/// frames `[N, C, T, H + 2p, W + 2p]`: rows `ki, ki + s, ..., ki + s (Ho - 1)`, columns
+/// likewise.
+fn tap_window(spec: &PatchSpec, ki: usize, kj: usize) -> [Slice; 5] {
+    let s = spec.stride;
+    let along = |start: usize, len: usize| {
+        Slice::new(
+            start as isize,
+            Some((start + s * (len - 1) + 1) as isize),
+            s as isize,
+        )
+    };
+    [
+        Slice::full(),
+        Slice::full(),
+        Slice::full(),
+        along(ki, spec.ho()),
+        along(kj, spec.wo()),
+    ]
+}
+
+/// im2col from burn tensor ops (the default [`PatchBackend::im2col`]): zero padding, one
+/// stepped slice per kernel tap, stacked after the channel axis. Exact on any backend and
+/// at any order of autodiff (burn differentiates pad, slice and stack).
+///
+/// `frames [N, C, T, H, W] -> [N, C*k*k, T*Ho*Wo]`, row `(c*k + ki)*k + kj`, column
+/// `(t*Ho + y)*Wo + x`, the same layout as the `NdArray` loops.
+pub fn im2col_reference<B: Backend>(frames: Tensor<B, 5>, spec: PatchSpec) -> Tensor<B, 3> {
+    debug_assert_eq!(frames.dims(), spec.frames_shape());
+    let p = spec.pad;
+    let padded = if p > 0 {
+        frames.pad([(p, p), (p, p)], PadMode::Constant(0.0))
+    } else {
+        frames
+    };
+    let k = spec.kernel;
+    let taps: Vec<Tensor<B, 5>> = (0..k * k)
+        .map(|tap| padded.clone().slice(tap_window(&spec, tap / k, tap % k)))
+        .collect();
+    // [N, C, k*k, T, Ho, Wo]
+    Tensor::stack::<6>(taps, 2).reshape(spec.cols_shape())
+}
+
+/// col2im from burn tensor ops (the default [`PatchBackend::col2im`]), the adjoint of
+/// [`im2col_reference`]: each tap's columns are added into its strided window of a
+/// zero-filled padded frame (`slice_assign`), then the padding is cropped. Exact on any
+/// backend and at any order of autodiff.
+///
+/// `cols [N, C*k*k, T*Ho*Wo] -> frames [N, C, T, H, W]`.
+pub fn col2im_reference<B: Backend>(cols: Tensor<B, 3>, spec: PatchSpec) -> Tensor<B, 5> {
+    debug_assert_eq!(cols.dims(), spec.cols_shape());
+    let PatchSpec {
+        n,
+        c,
+        t,
+        h,
+        w,
+        kernel: k,
+        pad: p,
+        ..
+    } = spec;
+    let (ho, wo) = (spec.ho(), spec.wo());
+    let options = TensorCreationOptions::new(cols.device()).with_dtype(cols.dtype());
+    let taps = cols.reshape([n, c, k * k, t * ho * wo]);
+    let mut padded = Tensor::<B, 5>::zeros([n, c, t, h + 2 * p, w + 2 * p], options);
+    for tap in 0..k * k {
+        let window = tap_window(&spec, tap / k, tap % k);
+        let values = taps.clone().narrow(2, tap, 1).reshape([n, c, t, ho, wo]);
+        let sum = padded.clone().slice(window) + values;
+        padded = padded.slice_assign(window, sum);
+    }
+    if p > 0 {
+        padded.slice([
+            Slice::full(),
+            Slice::full(),
+            Slice::full(),
+            Slice::from(p..p + h),
+            Slice::from(p..p + w),
+        ])
+    } else {
+        padded
+    }
 }
 
 /// Copies between frames and columns on the host, in the data's own precision.
@@ -255,3 +380,7 @@ impl<B: PatchBackend, C: CheckpointStrategy> PatchBackend for Autodiff<B, C> {
         }
     }
 }
+
+/// burn-wgpu's default backend (`wgpu` feature): the tensor-op fallback of [`PatchBackend`].
+#[cfg(feature = "wgpu")]
+impl PatchBackend for burn_wgpu::Wgpu {}

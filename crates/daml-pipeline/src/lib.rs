@@ -37,5 +37,11 @@ pub use train::{
     Identification, MetricRecord, ModelSelection, TrainConfig, TrainReport,
 };
 
-/// The CPU backend every pipeline run uses (DAML wraps it in two autodiff layers).
+/// The CPU backend pipeline runs use by default (DAML wraps it in two autodiff layers).
+/// [`train`] and [`evaluate`] are generic over any `daml_nn::PatchBackend`.
 pub type CpuBackend = burn_ndarray::NdArray<f32>;
+
+/// burn-wgpu's GPU backend (f32, with fusion), for [`train`] and [`evaluate`] on a GPU
+/// (`wgpu` feature). Its im2col is the tensor-op fallback of `daml_nn::PatchBackend`.
+#[cfg(feature = "wgpu")]
+pub type WgpuBackend = burn_wgpu::Wgpu;

@@ -31,6 +31,7 @@ use anyhow::{bail, Context, Result};
 use daml_core::Registry;
 use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
 use daml_losses::LossConstructor;
+use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
     evaluate, train, Condition, ConditionSummary, CpuBackend, EvalConfig, EvalSummary, TrainConfig,
@@ -594,21 +595,25 @@ pub fn ensure_dataset(
     Ok(dir)
 }
 
-/// Runs (or completes) the table with the built-in adaptation losses.
+/// Runs (or completes) the table with the built-in adaptation losses on the CPU backend.
 pub fn run(config: &Table1Config, options: &RunOptions) -> Result<Table1> {
-    run_with_losses(
-        config,
-        options,
-        &daml_losses::builtin_losses::<CpuBackend>(),
-    )
+    run_on::<CpuBackend>(config, options)
+}
+
+/// Runs (or completes) the table with the built-in adaptation losses on backend `B`
+/// (its default device), for example `daml_pipeline::WgpuBackend` (`paper_repro table1
+/// --backend wgpu`). A cell finished earlier is reused whichever backend ran it.
+pub fn run_on<B: PatchBackend>(config: &Table1Config, options: &RunOptions) -> Result<Table1> {
+    run_with_losses(config, options, &daml_losses::builtin_losses::<B>())
 }
 
 /// Runs (or completes) the table, building DAML's adaptation losses from `losses` (the
-/// built-in registry plus a user's own; see CONTRIBUTING.md).
-pub fn run_with_losses(
+/// built-in registry plus a user's own; see CONTRIBUTING.md); the backend is the
+/// registry's, on its default device.
+pub fn run_with_losses<B: PatchBackend>(
     config: &Table1Config,
     options: &RunOptions,
-    losses: &Registry<LossConstructor<CpuBackend>>,
+    losses: &Registry<LossConstructor<B>>,
 ) -> Result<Table1> {
     let plans = config.plan(&format!("preset {}", config.preset))?;
     for p in plans.iter().filter(|p| p.implemented) {
@@ -624,7 +629,7 @@ pub fn run_with_losses(
             .context("serialising the config")?
             .as_bytes(),
     )?;
-    let device = Default::default();
+    let device = B::Device::default();
     let mut table = Table1 {
         preset: config.preset.clone(),
         seed: config.seed,
