@@ -44,6 +44,12 @@ enum Command {
     Table1(run_cmd::Table1Args),
 }
 
+/// mimalloc keeps freed tensor buffers for the next meta-training step; glibc's malloc gives
+/// large ones back to the kernel and faults fresh zeroed pages in again (docs/PERFORMANCE.md,
+/// "Allocator"). Results are the same bits either way.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {

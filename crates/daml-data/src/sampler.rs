@@ -354,6 +354,20 @@ pub enum InnerDemo {
     Robot,
 }
 
+/// How the time steps of the inner (human) video are chosen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrameSampling {
+    /// Distinct steps drawn uniformly, in time order ([`sample_frame_indices`]).
+    #[default]
+    Random,
+    /// The first and the last step, and between them one step drawn from each of the
+    /// `frames - 2` equal stretches of the demo ([`sample_spread_frame_indices`]): every
+    /// video shows where it starts and how it ends, as the evenly spaced frames evaluation
+    /// adapts on do.
+    Spread,
+}
+
 /// Settings of the meta-batch sampler.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -364,6 +378,9 @@ pub struct SamplerConfig {
     pub frames: usize,
     /// Inner demo kind (default human).
     pub inner: InnerDemo,
+    /// How the human video's steps are chosen (default random). Evaluation adapts on
+    /// evenly spaced frames that include the first and the last.
+    pub human_frames: FrameSampling,
     /// Human domains the inner demo may come from (default empty: any in the dataset).
     pub human_domains: Vec<Domain>,
     /// Colour augmentation of training batches (default none, as in the paper's Table 1; the
@@ -388,6 +405,7 @@ impl Default for SamplerConfig {
             tasks_per_batch: 10,
             frames: 40,
             inner: InnerDemo::Human,
+            human_frames: FrameSampling::Random,
             human_domains: Vec::new(),
             augmentation: None,
             normalize_states: true,
@@ -424,6 +442,30 @@ pub fn sample_frame_indices_from_start(len: usize, t: usize, rng: &mut impl Rng)
             .into_iter()
             .map(|i| i + 1),
     );
+    idx
+}
+
+/// `t` time indices of a demo of `len` steps, in time order: the first and the last step,
+/// and one step drawn uniformly from each of the `t - 2` equal stretches between them (so
+/// the indices are distinct when `len >= t`). With `len < t` it falls back to
+/// [`sample_frame_indices`]; `t == 1` gives the last step.
+pub fn sample_spread_frame_indices(len: usize, t: usize, rng: &mut impl Rng) -> Vec<usize> {
+    if len < t || len < 2 {
+        return sample_frame_indices(len, t, rng);
+    }
+    if t == 1 {
+        return vec![len - 1];
+    }
+    let inner = len - 2;
+    let bins = t - 2;
+    let mut idx = Vec::with_capacity(t);
+    idx.push(0);
+    for b in 0..bins {
+        let lo = b * inner / bins;
+        let hi = (b + 1) * inner / bins;
+        idx.push(1 + rng.random_range(lo..hi.max(lo + 1)));
+    }
+    idx.push(len - 1);
     idx
 }
 
@@ -617,7 +659,16 @@ impl MetaBatchSampler {
                 let h = humans[rng.random_range(0..humans.len())];
                 let r = task.robot[rng.random_range(0..task.robot.len())];
                 let human_stored = self.dataset.demo(h)?;
-                let idx = sample_frame_indices(human_stored.len(), self.config.frames, &mut rng);
+                let idx = match self.config.human_frames {
+                    FrameSampling::Random => {
+                        sample_frame_indices(human_stored.len(), self.config.frames, &mut rng)
+                    }
+                    FrameSampling::Spread => sample_spread_frame_indices(
+                        human_stored.len(),
+                        self.config.frames,
+                        &mut rng,
+                    ),
+                };
                 let mut human = match human_stored.select(&idx) {
                     Demo::Human(d) => d,
                     Demo::Robot(d) => HumanDemo {

@@ -7,7 +7,8 @@ use std::sync::Arc;
 use daml_data::augment::rgb_to_hsv;
 use daml_data::file::dequantise;
 use daml_data::{
-    generate, sample_frame_indices, sample_frame_indices_from_start, CacheMode, ColourAugmentation,
+    generate, sample_frame_indices, sample_frame_indices_from_start, sample_spread_frame_indices,
+    CacheMode, ColourAugmentation,
     DataError, Dataset, DatasetOptions, Domain, InnerDemo, Manifest, MetaBatchSampler,
     SamplerConfig, Split, StateNormalization,
 };
@@ -49,6 +50,29 @@ fn frame_indices_are_sorted_distinct_when_possible_and_cover_short_demos() {
             "every step of a short demo is used"
         );
     }
+}
+
+#[test]
+fn spread_sampling_keeps_the_first_and_last_steps_and_covers_every_stretch() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let mut seen = std::collections::BTreeSet::new();
+    for _ in 0..200 {
+        let idx = sample_spread_frame_indices(40, 10, &mut rng);
+        assert_eq!(idx.len(), 10);
+        assert_eq!((idx[0], idx[9]), (0, 39));
+        assert!(idx.windows(2).all(|w| w[0] < w[1]));
+        // The 8 interior steps come one from each stretch of the 38 interior steps.
+        for (b, &i) in idx[1..9].iter().enumerate() {
+            assert!((1 + b * 38 / 8..1 + (b + 1) * 38 / 8).contains(&i), "{idx:?}");
+        }
+        seen.extend(idx);
+    }
+    assert_eq!(seen.len(), 40, "every step can be drawn");
+    assert_eq!(sample_spread_frame_indices(40, 2, &mut rng), vec![0, 39]);
+    assert_eq!(sample_spread_frame_indices(40, 1, &mut rng), vec![39]);
+    assert_eq!(sample_spread_frame_indices(5, 5, &mut rng), vec![0, 1, 2, 3, 4]);
+    let short = sample_spread_frame_indices(3, 5, &mut rng);
+    assert!((0..3).all(|i| short.contains(&i)));
 }
 
 #[test]

@@ -36,6 +36,25 @@ pub mod source;
 pub mod task;
 pub mod world;
 
+/// Revision of what the world generates for the same settings and seeds. Bump it with any
+/// change to the scenes, experts, task sampling or rendering that changes recorded demos (the
+/// golden digests in `tests/scenes.rs` pin the rollouts and name the revision they were
+/// recorded at). It is part of [`SimSource`]'s generator name and of the experiment caches'
+/// keys, so a dataset or trained cell from another revision is not reused.
+///
+/// History: 1, the first world; 2, a task's objects and containers at least
+/// [`source::MIN_TASK_HUE_DISTANCE`] of hue apart (was 0.1 turn).
+pub const WORLD_REVISION: u32 = 2;
+
+/// The generator name written into every demo and dataset manifest, for example
+/// `daml-sim 0.1.0 world r2`.
+pub fn generator_name() -> String {
+    format!(
+        "daml-sim {} world r{WORLD_REVISION}",
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
 pub use actor::{robot_profile, RobotProfile};
 pub use config::SimConfig;
 pub use demonstrators::{

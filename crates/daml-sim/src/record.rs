@@ -141,7 +141,7 @@ fn meta(world: &World, demonstrator: String, kind: &str, robot: &str) -> DemoMet
     DemoMeta {
         robot: robot.into(),
         objects: world.task().object_ids(),
-        generator: concat!("daml-sim ", env!("CARGO_PKG_VERSION")).into(),
+        generator: crate::generator_name(),
         scene: world.scene().name().into(),
         task_id: world.task().id(),
         domain: world.domain().name().into(),

@@ -278,7 +278,7 @@ impl DemoSource for SimSource {
     }
 
     fn generator(&self) -> String {
-        concat!("daml-sim ", env!("CARGO_PKG_VERSION")).into()
+        crate::generator_name()
     }
 
     fn tasks(&self, split: DataSplit) -> daml_data::Result<Vec<TaskInfo>> {

@@ -68,6 +68,11 @@ fn seeded_rollouts_are_deterministic_and_match_golden_digests() {
         (SceneKind::PickPlace, GOLDEN[2]),
         (SceneKind::SimPush, GOLDEN[3]),
     ];
+    assert_eq!(
+        GOLDEN_REVISION,
+        daml_sim::WORLD_REVISION,
+        "the golden digests were recorded at another world revision: record them anew"
+    );
     let mut got = Vec::new();
     for (scene, _) in golden {
         let a = rollout_digest(scene, 7);
@@ -89,7 +94,12 @@ fn seeded_rollouts_are_deterministic_and_match_golden_digests() {
     }
 }
 
-/// Digests recorded from the rollouts above; a change means the simulation changed.
+/// The world revision the digests below were recorded at. A change of the digests means the
+/// simulation changed: bump `daml_sim::WORLD_REVISION` (so cached datasets are regenerated),
+/// then record the new digests and this revision together.
+const GOLDEN_REVISION: u32 = 2;
+
+/// Digests recorded from the rollouts above at [`GOLDEN_REVISION`].
 const GOLDEN: [u64; 4] = [
     0x1e7a_b5b8_dcc8_01d3,
     0x37a6_4807_7257_f78e,

@@ -520,18 +520,18 @@ pub struct RunOptions {
 /// evidence-based misidentification rule), so older cells are recomputed.
 const CELL_FORMAT: u32 = 2;
 
-fn fingerprint(plan: &CellPlan) -> Result<String> {
-    let bytes = serde_json::to_vec(&(
-        plan,
-        concat!("daml-sim ", env!("CARGO_PKG_VERSION")),
-        CELL_FORMAT,
-    ))?;
+/// A cell's cache key: its plan, the world revision, the cell format and the backend that
+/// trains and evaluates it (runs on another backend are not bitwise the same).
+fn fingerprint(plan: &CellPlan, backend: &str) -> Result<String> {
+    let bytes = serde_json::to_vec(&(plan, daml_sim::WORLD_REVISION, CELL_FORMAT, backend))?;
     let d = Sha256::digest(bytes);
     Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
 }
 
+/// The dataset folder of a scene: keyed by the data settings and the world's revision, so a
+/// dataset the simulator would now generate differently is not reused.
 fn data_dir(out: &Path, scene: &str, data: &DataConfig) -> Result<PathBuf> {
-    let d = Sha256::digest(serde_json::to_vec(data)?);
+    let d = Sha256::digest(serde_json::to_vec(&(data, daml_sim::WORLD_REVISION))?);
     let h: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
     Ok(out.join("data").join(format!("{scene}-{h}")))
 }
@@ -602,7 +602,7 @@ pub fn run(config: &Table1Config, options: &RunOptions) -> Result<Table1> {
 
 /// Runs (or completes) the table with the built-in adaptation losses on backend `B`
 /// (its default device), for example `daml_pipeline::WgpuBackend` (`paper_repro table1
-/// --backend wgpu`). A cell finished earlier is reused whichever backend ran it.
+/// --backend wgpu`). A cell is reused only by a run on the backend that made it.
 pub fn run_on<B: PatchBackend>(config: &Table1Config, options: &RunOptions) -> Result<Table1> {
     run_with_losses(config, options, &daml_losses::builtin_losses::<B>())
 }
@@ -643,7 +643,7 @@ pub fn run_with_losses<B: PatchBackend>(
     };
     for (i, plan) in plans.iter().enumerate() {
         let name = format!("{}__{}", plan.scene, plan.row.key);
-        let fp = fingerprint(plan)?;
+        let fp = fingerprint(plan, &B::name(&device))?;
         let cell_path = out.join("cells").join(format!("{name}.json"));
         let paper = paper_number(&plan.row.key, &plan.scene);
         eprintln!(
