@@ -19,10 +19,10 @@ use crate::backend::{BackendKind, OnBackend};
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
     Smoke,
-    /// DAML (temporal loss) on pushing with its controls, in about 26 minutes: the README's
+    /// DAML (temporal loss) on pushing with its controls, in about 20 minutes: the README's
     /// main command.
     Quick,
-    /// The CPU reproduction (about 26 minutes per cell, 6 DAML cells, on 2 cores).
+    /// The CPU reproduction (18-22 minutes per cell, pick-and-place longer, 6 DAML cells, on 2 cores).
     Cpu,
     /// The paper's sizes (days on a CPU).
     Paper,
