@@ -85,8 +85,7 @@ fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
     }
     let config = DamlConfig::default();
     let device = Default::default();
-    let mut learner =
-        Daml::<B>::new(config.clone(), &device).context("building the learner")?;
+    let mut learner = Daml::<B>::new(config.clone(), &device).context("building the learner")?;
     let p = &config.policy;
     assert_eq!(p.image_height, p.image_width);
     let batch = dummy_meta_batch(tasks, frames, p.image_height, p.state_dim, p.action_dim, 0);

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
-use daml_pipeline::train::TrainOptions;
 use daml_nn::PatchBackend;
+use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
     evaluate, export_safetensors, read_checkpoint, train, Condition, EvalConfig, TrainConfig,
 };

@@ -36,6 +36,7 @@ pub use manifest::{DatasetSummary, Manifest, ManifestDemo, ManifestTask, VerifyR
 pub use random_source::{RandomSource, RandomSourceConfig};
 pub use sampler::{
     sample_frame_indices, sample_frame_indices_from_start, sample_spread_frame_indices, CacheMode,
-    Dataset, DatasetOptions, FrameSampling, InnerDemo, MetaBatchSampler, Prefetcher, SamplerConfig, StateNormalization,
+    Dataset, DatasetOptions, FrameSampling, InnerDemo, MetaBatchSampler, Prefetcher, SamplerConfig,
+    StateNormalization,
 };
 pub use types::{Demo, Domain, Split};

@@ -8,9 +8,8 @@ use daml_data::augment::rgb_to_hsv;
 use daml_data::file::dequantise;
 use daml_data::{
     generate, sample_frame_indices, sample_frame_indices_from_start, sample_spread_frame_indices,
-    CacheMode, ColourAugmentation,
-    DataError, Dataset, DatasetOptions, Domain, InnerDemo, Manifest, MetaBatchSampler,
-    SamplerConfig, Split, StateNormalization,
+    CacheMode, ColourAugmentation, DataError, Dataset, DatasetOptions, Domain, InnerDemo, Manifest,
+    MetaBatchSampler, SamplerConfig, Split, StateNormalization,
 };
 use rand::SeedableRng;
 
@@ -63,14 +62,20 @@ fn spread_sampling_keeps_the_first_and_last_steps_and_covers_every_stretch() {
         assert!(idx.windows(2).all(|w| w[0] < w[1]));
         // The 8 interior steps come one from each stretch of the 38 interior steps.
         for (b, &i) in idx[1..9].iter().enumerate() {
-            assert!((1 + b * 38 / 8..1 + (b + 1) * 38 / 8).contains(&i), "{idx:?}");
+            assert!(
+                (1 + b * 38 / 8..1 + (b + 1) * 38 / 8).contains(&i),
+                "{idx:?}"
+            );
         }
         seen.extend(idx);
     }
     assert_eq!(seen.len(), 40, "every step can be drawn");
     assert_eq!(sample_spread_frame_indices(40, 2, &mut rng), vec![0, 39]);
     assert_eq!(sample_spread_frame_indices(40, 1, &mut rng), vec![39]);
-    assert_eq!(sample_spread_frame_indices(5, 5, &mut rng), vec![0, 1, 2, 3, 4]);
+    assert_eq!(
+        sample_spread_frame_indices(5, 5, &mut rng),
+        vec![0, 1, 2, 3, 4]
+    );
     let short = sample_spread_frame_indices(3, 5, &mut rng);
     assert!((0..3).all(|i| short.contains(&i)));
 }

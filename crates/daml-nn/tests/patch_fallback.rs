@@ -21,19 +21,26 @@ type B = NdArray<f64>;
 /// Geometries: strides 1 and 2, kernels 1, 2, 3 and 5, with and without padding, sizes
 /// where the last window does not reach the border (7 x 6 with stride 2).
 fn specs() -> Vec<PatchSpec> {
-    [(3, 2, 1), (3, 1, 1), (5, 2, 2), (2, 2, 0), (1, 1, 0), (3, 2, 0)]
-        .into_iter()
-        .map(|(kernel, stride, pad)| PatchSpec {
-            n: 2,
-            c: 2,
-            t: 2,
-            h: 7,
-            w: 6,
-            kernel,
-            stride,
-            pad,
-        })
-        .collect()
+    [
+        (3, 2, 1),
+        (3, 1, 1),
+        (5, 2, 2),
+        (2, 2, 0),
+        (1, 1, 0),
+        (3, 2, 0),
+    ]
+    .into_iter()
+    .map(|(kernel, stride, pad)| PatchSpec {
+        n: 2,
+        c: 2,
+        t: 2,
+        h: 7,
+        w: 6,
+        kernel,
+        stride,
+        pad,
+    })
+    .collect()
 }
 
 /// Deterministic values in about [-0.5, 0.5].
