@@ -204,64 +204,61 @@ impl OnBackend for TrainArgs {
     type Output = ();
 
     fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
-        train_on::<B>(self)
-    }
-}
-
-fn train_on<B: PatchBackend>(a: TrainArgs) -> anyhow::Result<()> {
-    let mut config = match &a.config {
-        Some(path) => daml_core::read_toml_config::<TrainConfig>(path)?,
-        None => preset_train_config(a.preset, &a.scene, &a.learner, &a.loss)?,
-    };
-    if a.config.is_some() {
-        config.learner = a.learner.clone();
-        config.daml.loss.name = a.loss.clone();
-    }
-    if let Some(s) = a.seed {
-        config.seed = s;
-    }
-    if let Some(n) = a.iterations {
-        config.iterations = n;
-    }
-    let manifest = daml_data::Manifest::read(&a.data)?;
-    if manifest.scene != a.scene {
-        bail!(
-            "{} holds a {} dataset, not {}",
-            a.data.display(),
-            manifest.scene,
-            a.scene
-        );
-    }
-    let losses = daml_losses::builtin_losses::<B>();
-    let report = train(
-        &config,
-        &a.data,
-        &a.out,
-        TrainOptions {
-            resume: a.resume,
-            progress: !a.quiet,
-        },
-        &losses,
-        &Default::default(),
-    )?;
-    println!(
-        "{}: {} iterations ({} this call, {:.2} it/s), last training loss {}, selected {}",
-        a.out.display(),
-        report.iterations,
-        report.iterations_run,
-        report.iterations_per_second,
-        report
-            .last_train_loss
-            .map_or_else(|| "-".into(), |l| format!("{l:.4}")),
-        report.best.map_or_else(
-            || "the last model".into(),
-            |b| format!(
-                "iteration {} (validation loss {:.4})",
-                b.iteration, b.val_loss
+        let a = self;
+        let mut config = match &a.config {
+            Some(path) => daml_core::read_toml_config::<TrainConfig>(path)?,
+            None => preset_train_config(a.preset, &a.scene, &a.learner, &a.loss)?,
+        };
+        if a.config.is_some() {
+            config.learner = a.learner.clone();
+            config.daml.loss.name = a.loss.clone();
+        }
+        if let Some(s) = a.seed {
+            config.seed = s;
+        }
+        if let Some(n) = a.iterations {
+            config.iterations = n;
+        }
+        let manifest = daml_data::Manifest::read(&a.data)?;
+        if manifest.scene != a.scene {
+            bail!(
+                "{} holds a {} dataset, not {}",
+                a.data.display(),
+                manifest.scene,
+                a.scene
+            );
+        }
+        let losses = daml_losses::builtin_losses::<B>();
+        let report = train(
+            &config,
+            &a.data,
+            &a.out,
+            TrainOptions {
+                resume: a.resume,
+                progress: !a.quiet,
+            },
+            &losses,
+            &Default::default(),
+        )?;
+        println!(
+            "{}: {} iterations ({} this call, {:.2} it/s), last training loss {}, selected {}",
+            a.out.display(),
+            report.iterations,
+            report.iterations_run,
+            report.iterations_per_second,
+            report
+                .last_train_loss
+                .map_or_else(|| "-".into(), |l| format!("{l:.4}")),
+            report.best.map_or_else(
+                || "the last model".into(),
+                |b| format!(
+                    "iteration {} (validation loss {:.4})",
+                    b.iteration, b.val_loss
+                )
             )
-        )
-    );
-    Ok(())
+        );
+        Ok(())
+    }
 }
 
 /// Runs `paper_repro eval` on the chosen backend.
@@ -273,40 +270,36 @@ impl OnBackend for EvalArgs {
     type Output = ();
 
     fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
-        eval_on::<B>(self)
-    }
-}
-
-fn eval_on<B: PatchBackend>(a: EvalArgs) -> anyhow::Result<()> {
-    let config = EvalConfig {
-        trials: a.trials,
-        max_tasks: a.max_tasks,
-        checkpoint: a.checkpoint.clone(),
-        gifs: a.gifs,
-        seed: a.seed,
-        controls: !a.no_controls,
-        ..Default::default()
-    };
-    let losses = daml_losses::builtin_losses::<B>();
-    let s = evaluate(
-        &a.run,
-        &config,
-        a.out.as_deref(),
-        !a.quiet,
-        &losses,
-        &Default::default(),
-    )?;
-    if let Some(scene) = &a.scene {
-        if *scene != s.scene {
-            bail!(
-                "the run in {} is a {} run, not {scene}",
-                a.run.display(),
-                s.scene
-            );
+        let a = self;
+        let config = EvalConfig {
+            trials: a.trials,
+            max_tasks: a.max_tasks,
+            checkpoint: a.checkpoint.clone(),
+            gifs: a.gifs,
+            seed: a.seed,
+            controls: !a.no_controls,
+            ..Default::default()
+        };
+        let losses = daml_losses::builtin_losses::<B>();
+        let s = evaluate(
+            &a.run,
+            &config,
+            a.out.as_deref(),
+            !a.quiet,
+            &losses,
+            &Default::default(),
+        )?;
+        if let Some(scene) = &a.scene {
+            if *scene != s.scene {
+                bail!(
+                    "the run in {} is a {} run, not {scene}",
+                    a.run.display(),
+                    s.scene
+                );
+            }
         }
-    }
-    let c = s.counts;
-    println!(
+        let c = s.counts;
+        println!(
         "{} ({}, iteration {}): {}/{} successes ({:.1}%) over {} held-out objects x {} trials; failures: {} misidentified task, {} control failure",
         s.scene,
         a.run.display(),
@@ -319,12 +312,12 @@ fn eval_on<B: PatchBackend>(a: EvalArgs) -> anyhow::Result<()> {
         c.misidentified_task,
         c.control_failure
     );
-    for condition in Condition::ALL {
-        let Some(r) = s.condition(condition) else {
-            continue;
-        };
-        let n = r.counts;
-        println!(
+        for condition in Condition::ALL {
+            let Some(r) = s.condition(condition) else {
+                continue;
+            };
+            let n = r.counts;
+            println!(
             "  {:<9} {}/{} successes ({:.1}%), {} misidentified task, {} control failure; target chosen first in {}",
             condition.name(),
             n.success,
@@ -337,8 +330,9 @@ fn eval_on<B: PatchBackend>(a: EvalArgs) -> anyhow::Result<()> {
                 |t| format!("{}/{} choosing episodes ({:.0}%)", r.chosen_target, r.chosen, 100.0 * t)
             )
         );
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 /// Runs `paper_repro export`.
