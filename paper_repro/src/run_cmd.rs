@@ -108,6 +108,9 @@ pub struct EvalArgs {
     /// robot-demo (oracle) controls (a quarter of the rollouts).
     #[arg(long)]
     no_controls: bool,
+    /// Control steps per episode (default: the scene's, the length of its demos).
+    #[arg(long)]
+    episode_steps: Option<usize>,
     /// Output folder (default RUN/eval).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -278,6 +281,7 @@ impl OnBackend for EvalArgs {
             gifs: a.gifs,
             seed: a.seed,
             controls: !a.no_controls,
+            episode_steps: a.episode_steps,
             ..Default::default()
         };
         let losses = daml_losses::builtin_losses::<B>();

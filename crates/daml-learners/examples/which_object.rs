@@ -14,7 +14,11 @@
 //! `hues` (random hues at least this many turns apart instead of six colours), `arm` (0|1:
 //! the robot frames show the arm on a straight path to the target, the copycat cue),
 //! `mixture` (0|1: a 20-mode mixture action head; the losses printed are then its NLL),
-//! `convs` (`cpu`: the cpu preset's three 3x3 layers with strides 2, 2, 1).
+//! `convs` (`cpu`: the cpu preset's three 3x3 layers with strides 2, 2, 1; `s211`: strides
+//! 2, 1, 1), `placing` (0|1:
+//! the placing analog, three static squares and a small item carried onto the target; see
+//! `Problem::placing`; identification chance is then 50 % against the swapped task), `null`
+//! (0|1: `PolicyConfig::soft_argmax_null`).
 
 #[path = "../tests/support/mod.rs"]
 mod support;
@@ -48,7 +52,15 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "hues" => o.hue_distance = Some(v.parse().map_err(|_| bad(k, v))?),
                 "arm" => o.arm = flag(v),
                 "mixture" => o.mixture = flag(v),
-                "convs" => o.paper_convs = v == "cpu",
+                "convs" => {
+                    o.strides = match v {
+                        "cpu" => Some([2, 2, 1]),
+                        "s211" => Some([2, 1, 1]),
+                        _ => return Err(bad(k, v)),
+                    }
+                }
+                "placing" => o.placing = flag(v),
+                "null" => o.null = flag(v),
                 _ => return Err(format!("unknown key '{k}'")),
             },
         }

@@ -111,6 +111,13 @@ pub struct PolicyConfig {
     /// points alone, whereas the adapted fully connected weights only see the *positions*
     /// of the video's objects, which differ from the robot scene's. Default false.
     pub feature_gate: bool,
+    /// A "null" entry in each channel's spatial softmax (`soft_argmax.null_logit`, `[C]`,
+    /// starting at 0 on top of `ln(H*W)`, meta-trained, not adapted; see
+    /// `ops::spatial_soft_argmax_null`): a channel's feature point shrinks towards the image
+    /// centre as its activation fades, so an object that is partly covered (the target
+    /// container once the item sits in it) changes its channel's point. Not in the paper.
+    /// Default false.
+    pub soft_argmax_null: bool,
 }
 
 /// The starting point of the first conv layer.
@@ -163,6 +170,7 @@ impl Default for PolicyConfig {
             soft_argmax_scale: None,
             first_conv_init: FirstConvInit::Random,
             feature_gate: false,
+            soft_argmax_null: false,
         }
     }
 }

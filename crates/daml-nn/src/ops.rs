@@ -86,6 +86,32 @@ pub fn spatial_soft_argmax<B: Backend>(x: Tensor<B, 5>) -> Tensor<B, 3> {
     points.permute([0, 2, 3, 1]).reshape([n, t, 2 * c])
 }
 
+/// [`spatial_soft_argmax`] with one more softmax entry per channel, a "null" position at
+/// the image centre `(0, 0)` whose logit is `null_logit[c] + ln(H*W)`. A channel's point is
+/// then its expected position *times its confidence*: when the channel's activation fades
+/// (its object partly covered, or absent), the point moves towards the centre, so a change
+/// in how strongly a channel sees its object becomes a change of the point, which the
+/// adaptation loss and the feature gate can read, as they read motion.
+///
+/// * `x`: `[N, C, T, H, W]`, `null_logit`: `[R, C]` with `R` 1 or `N`
+/// * returns `[N, T, 2C]`, laid out as [`spatial_soft_argmax`]'s.
+pub fn spatial_soft_argmax_null<B: Backend>(
+    x: Tensor<B, 5>,
+    null_logit: Tensor<B, 2>,
+) -> Tensor<B, 3> {
+    let [n, c, t, h, w] = x.dims();
+    let [r, _] = null_logit.dims();
+    let null = null_logit
+        .add_scalar(((h * w) as f32).ln())
+        .reshape([r, c, 1, 1])
+        .expand([n, c, t, 1]);
+    let logits = Tensor::cat(vec![x.reshape([n, c, t, h * w]), null], 3);
+    let probs = activation::softmax(logits, 3).narrow(3, 0, h * w);
+    let grid = pixel_grid::<B>(h, w, &probs.device());
+    let points = probs.matmul(grid.reshape([1, 1, h * w, 2]));
+    points.permute([0, 2, 3, 1]).reshape([n, t, 2 * c])
+}
+
 /// `[H*W, 2]` pixel coordinates `(x, y)` on a `[-1, 1]` grid, row-major over pixels.
 fn pixel_grid<B: Backend>(h: usize, w: usize, device: &B::Device) -> Tensor<B, 2> {
     let coord = |i: usize, n: usize| {
@@ -244,6 +270,37 @@ mod tests {
         let f = spatial_soft_argmax(x).into_data().to_vec::<f64>().unwrap();
         assert!((f[0] - 0.5).abs() < 1e-6, "x = {}", f[0]);
         assert!((f[1] - (-1.0 / 3.0)).abs() < 1e-6, "y = {}", f[1]);
+    }
+
+    #[test]
+    fn the_null_entry_shrinks_a_faint_channel_towards_the_centre() {
+        // The peak of `soft_argmax_finds_a_peak` at (0.5, -1/3), at a given height.
+        let peak =
+            |height: f64| tensor([1, 1, 1, 4, 5], move |i| if i == 8 { height } else { 0.0 });
+        let null = |logit: f64| tensor([1, 1], move |_| logit);
+        let point = |height: f64, logit: f64| {
+            spatial_soft_argmax_null(peak(height), null(logit))
+                .into_data()
+                .to_vec::<f64>()
+                .unwrap()
+        };
+        // A strong channel is where the plain soft-argmax puts it.
+        let strong = point(50.0, 0.0);
+        assert!((strong[0] - 0.5).abs() < 1e-6 && (strong[1] + 1.0 / 3.0).abs() < 1e-6);
+        // A null logit far below the pixels' leaves the plain soft-argmax.
+        let plain = spatial_soft_argmax(peak(2.0))
+            .into_data()
+            .to_vec::<f64>()
+            .unwrap();
+        let off = point(2.0, -60.0);
+        assert!((plain[0] - off[0]).abs() < 1e-9 && (plain[1] - off[1]).abs() < 1e-9);
+        // Otherwise the point is the plain one times the pixels' share of the mass: here
+        // the 20 pixels weigh 19 + e^2 and the null weighs 20 (logit ln 20).
+        let share = (19.0 + 2f64.exp()) / (39.0 + 2f64.exp());
+        let faint = point(2.0, 0.0);
+        for (f, p) in faint.iter().zip(&plain) {
+            assert!((f - share * p).abs() < 1e-6, "{f} vs {share} * {p}");
+        }
     }
 
     #[test]

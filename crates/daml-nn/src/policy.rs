@@ -19,7 +19,9 @@ use daml_core::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::ops::{conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax};
+use crate::ops::{
+    conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax, spatial_soft_argmax_null,
+};
 use crate::patches::PatchBackend;
 use crate::{ActionHeadConfig, AuxPose, NnError, PolicyConfig, RegressionLoss};
 
@@ -61,6 +63,7 @@ pub struct ConvPolicy {
     bias_transform: Option<usize>,
     soft_argmax_scale: Option<usize>,
     feature_gate: Option<usize>,
+    soft_argmax_null: Option<usize>,
     poses: Vec<(usize, usize)>,
     fc: Vec<(usize, usize)>,
     head: HeadIdx,
@@ -159,6 +162,14 @@ impl ConvPolicy {
         let feature_gate = config
             .feature_gate
             .then(|| s.push("feature_gate".into(), &[f / 2], true, Init::Ones));
+        let soft_argmax_null = config.soft_argmax_null.then(|| {
+            s.push(
+                "soft_argmax.null_logit".into(),
+                &[f / 2],
+                false,
+                Init::Zeros,
+            )
+        });
         let bias_transform = (config.bias_transform_dim > 0).then(|| {
             s.push(
                 "bias_transform".into(),
@@ -211,6 +222,7 @@ impl ConvPolicy {
             bias_transform,
             soft_argmax_scale,
             feature_gate,
+            soft_argmax_null,
             poses,
             fc,
             head,
@@ -301,7 +313,10 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
         if let Some(i) = self.soft_argmax_scale {
             x = x * params.tensors()[i].clone().exp().reshape([1, 1, 1, 1, 1]);
         }
-        let mut features = spatial_soft_argmax(x);
+        let mut features = match self.soft_argmax_null {
+            Some(i) => spatial_soft_argmax_null(x, params.tensors()[i].clone()),
+            None => spatial_soft_argmax(x),
+        };
         if let Some(g) = self.feature_gate {
             // [R, C] -> [R, 1, 2C]: the same gate on a channel's x and y.
             let gate = params.tensors()[g].clone();

@@ -71,6 +71,12 @@ pub struct EvalConfig {
     /// Also evaluate the control conditions `unadapted`, `shuffled` and `oracle` (default
     /// true; false evaluates the adapted policy only, a quarter of the rollouts).
     pub controls: bool,
+    /// Length of each closed-loop episode in control steps (default `None`: the scene's own,
+    /// which is also the length of its demos: pushing 60, placing 40, pick-and-place 90).
+    /// A longer episode tells a policy that is slower than the expert from one that goes
+    /// to the wrong place; every condition gets the same length.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub episode_steps: Option<usize>,
 }
 
 impl Default for EvalConfig {
@@ -83,6 +89,7 @@ impl Default for EvalConfig {
             gifs: 4,
             seed: 1000,
             controls: true,
+            episode_steps: None,
         }
     }
 }
@@ -426,6 +433,11 @@ pub fn evaluate<B: PatchBackend>(
     if config.trials == 0 {
         return Err(PipelineError::Config("trials must be at least 1".into()));
     }
+    if config.episode_steps == Some(0) {
+        return Err(PipelineError::Config(
+            "episode_steps must be at least 1".into(),
+        ));
+    }
     if !config.domain.is_human() {
         return Err(PipelineError::Config(
             "the conditioning demo must come from a human domain".into(),
@@ -459,6 +471,11 @@ pub fn evaluate<B: PatchBackend>(
         sim,
         ..Default::default()
     })?;
+    // The rollouts' world; the demos keep the scene's length.
+    let rollout_sim = SimConfig {
+        episode_steps: config.episode_steps.or(source.config().sim.episode_steps),
+        ..source.config().sim.clone()
+    };
     let mut tasks = source.task_specs(Split::Test)?;
     if let Some(n) = config.max_tasks {
         tasks.truncate(n);
@@ -543,7 +560,7 @@ pub fn evaluate<B: PatchBackend>(
                         name: manifest.robot.clone(),
                         arm: None,
                     },
-                    &source.config().sim,
+                    &rollout_sim,
                     seed,
                 )?;
                 let record = gifs_left > 0 && condition == Condition::Adapted;

@@ -52,8 +52,17 @@ pub struct Problem {
     pub arm: bool,
     /// A 20-mode mixture action head instead of regression.
     pub mixture: bool,
-    /// The cpu preset's conv stack (3x3, strides 2, 2, 1) instead of two stride-1 layers.
-    pub paper_convs: bool,
+    /// Three 3x3 conv layers with these strides (the cpu preset's are 2, 2, 1) instead of
+    /// two stride-1 layers.
+    pub strides: Option<[usize; 3]>,
+    /// The placing analog: three static squares (containers) and, in the human video, a
+    /// small white item carried from the bottom centre onto the target's centre, where it
+    /// covers only the middle of the square. No square moves, and the target's visible
+    /// pixels keep their centroid, so only the relation "the item ends on this square" marks
+    /// the target (as in the placing scene, where the container stays still).
+    pub placing: bool,
+    /// `PolicyConfig::soft_argmax_null`.
+    pub null: bool,
 }
 
 impl Default for Problem {
@@ -70,7 +79,9 @@ impl Default for Problem {
             hue_distance: None,
             arm: false,
             mixture: false,
-            paper_convs: false,
+            strides: None,
+            placing: false,
+            null: false,
         }
     }
 }
@@ -169,6 +180,92 @@ pub fn task(rng: &mut ChaCha8Rng, o: &Problem, colours: [[f32; 3]; 2]) -> TaskDe
     super::synthetic_task("which".into(), human, robot, states, actions)
 }
 
+/// `n` pairwise non-overlapping square positions (top-left pixels).
+fn places_n(rng: &mut ChaCha8Rng, size: usize, n: usize) -> Vec<[usize; 2]> {
+    let q = side(size);
+    'retry: loop {
+        let mut at: Vec<[usize; 2]> = Vec::with_capacity(n);
+        for _ in 0..n {
+            let p = [
+                rng.random_range(0..=size - q),
+                rng.random_range(0..=size - q - q / 2 - 1),
+            ];
+            if !at
+                .iter()
+                .all(|a| a[0].abs_diff(p[0]) > q + 1 || a[1].abs_diff(p[1]) > q + 1)
+            {
+                continue 'retry;
+            }
+            at.push(p);
+        }
+        return at;
+    }
+}
+
+/// A small square (half a container's side) centred on `centre` pixels.
+fn paint_item(frames: &mut Frames, t: usize, centre: [f32; 2]) {
+    let s = frames.width;
+    let q = (side(s) / 2).max(1);
+    let at = centre.map(|c| (c - q as f32 / 2.0).round().clamp(0.0, (s - q) as f32) as usize);
+    for c in 0..3 {
+        for dy in 0..q {
+            for dx in 0..q {
+                frames.data[((t * 3 + c) * s + at[1] + dy) * s + at[0] + dx] = 1.0;
+            }
+        }
+    }
+}
+
+/// The placing analog's task (see [`Problem::placing`]); `colours[0]` is the target.
+pub fn placing_task(rng: &mut ChaCha8Rng, o: &Problem, colours: &[[f32; 3]]) -> TaskDemos {
+    let size = o.size;
+    let q = side(size) as f32;
+    let paint_all = |f: &mut Frames, at: &[[usize; 2]]| {
+        for t in 0..T {
+            for (p, c) in at.iter().zip(colours) {
+                paint(f, t, *p, *c);
+            }
+        }
+    };
+    let fresh = || {
+        let mut f = Frames::zeros(T, 3, size, size);
+        f.data.iter_mut().for_each(|v| *v = 0.3);
+        f
+    };
+    // Human video: the item goes from the bottom centre onto the target's centre.
+    let human_at = places_n(rng, size, colours.len());
+    let mut human = fresh();
+    paint_all(&mut human, &human_at);
+    let start = [size as f32 / 2.0, size as f32 - q / 2.0];
+    let end = human_at[0].map(|p| p as f32 + q / 2.0);
+    for t in 0..T {
+        let a = (t as f32 / (T - 2) as f32).min(1.0);
+        let at = [0, 1].map(|i| start[i] + a * (end[i] - start[i]));
+        paint_item(&mut human, t, at);
+    }
+    // Robot demo: the squares elsewhere, and actions from the state to the target.
+    let robot_at = places_n(rng, size, colours.len());
+    let goal = centre(robot_at[0], size);
+    let mut robot = fresh();
+    paint_all(&mut robot, &robot_at);
+    let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
+    super::synthetic_task("placing".into(), human, robot, states, actions)
+}
+
+/// Three distinct palette colours for the placing analog.
+pub fn placing_colours(rng: &mut ChaCha8Rng) -> [[f32; 3]; 3] {
+    let a = rng.random_range(0..PALETTE.len());
+    let b = (a + rng.random_range(1..PALETTE.len())) % PALETTE.len();
+    let c = loop {
+        let c = rng.random_range(0..PALETTE.len());
+        if c != a && c != b {
+            break c;
+        }
+    };
+    [PALETTE[a], PALETTE[b], PALETTE[c]]
+}
+
 fn hsv(h: f32) -> [f32; 3] {
     let (s, v) = (0.8f32, 0.9f32);
     let k = |n: f32| {
@@ -200,8 +297,8 @@ pub fn config(o: &Problem) -> DamlConfig {
         policy: PolicyConfig {
             image_height: o.size,
             image_width: o.size,
-            conv: if o.paper_convs {
-                [2, 2, 1]
+            conv: if let Some(strides) = o.strides {
+                strides
                     .map(|stride| ConvLayerConfig {
                         filters: o.filters,
                         kernel: 3,
@@ -224,6 +321,7 @@ pub fn config(o: &Problem) -> DamlConfig {
             action_dim: 2,
             soft_argmax_scale: Some(4.0),
             feature_gate: o.gate,
+            soft_argmax_null: o.null,
             action_head: if o.mixture {
                 ActionHeadConfig::Mixture {
                     modes: 20,
@@ -265,6 +363,12 @@ pub fn held_out(o: &Problem, n: usize) -> Vec<HeldOut> {
     let mut rng = ChaCha8Rng::seed_from_u64(99);
     (0..n)
         .map(|_| {
+            if o.placing {
+                let c = placing_colours(&mut rng);
+                let own = placing_task(&mut rng, o, &c);
+                let mirrored = placing_task(&mut rng, o, &[c[1], c[0], c[2]]);
+                return HeldOut { own, mirrored };
+            }
             let c = colours(&mut rng, o);
             let own = task(&mut rng, o, c);
             let mirrored = task(&mut rng, o, [c[1], c[0]]);
@@ -278,6 +382,10 @@ pub fn training_batch(rng: &mut ChaCha8Rng, o: &Problem, n: usize) -> MetaBatch 
     MetaBatch {
         tasks: (0..n)
             .map(|_| {
+                if o.placing {
+                    let c = placing_colours(rng);
+                    return placing_task(rng, o, &c);
+                }
                 let c = colours(rng, o);
                 task(rng, o, c)
             })
