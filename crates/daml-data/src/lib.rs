@@ -35,8 +35,8 @@ pub use gif_out::write_demo_gif;
 pub use manifest::{DatasetSummary, Manifest, ManifestDemo, ManifestTask, VerifyReport};
 pub use random_source::{RandomSource, RandomSourceConfig};
 pub use sampler::{
-    sample_frame_indices, sample_frame_indices_from_start, sample_spread_frame_indices, CacheMode,
-    Dataset, DatasetOptions, FrameSampling, InnerDemo, MetaBatchSampler, Prefetcher, SamplerConfig,
-    StateNormalization,
+    sample_frame_indices, sample_frame_indices_from_start, sample_keyframe_indices,
+    sample_spread_frame_indices, CacheMode, Dataset, DatasetOptions, FrameSampling, InnerDemo,
+    MetaBatchSampler, Prefetcher, SamplerConfig, StateNormalization,
 };
 pub use types::{Demo, Domain, Split};

@@ -395,8 +395,23 @@ pub struct SamplerConfig {
     /// position tells where it is going, so random frames rarely show the decision that only
     /// the inner video can inform (the copycat shortcut of behavioural cloning).
     pub include_first_step: bool,
+    /// Draw the robot demos' steps with more weight where the expert's action changes
+    /// (default 0: uniform). Step `s` is drawn, without replacement, with probability
+    /// proportional to `1 + keyframe_weight * c_s / mean(c)`, where `c_s = |a_s - a_(s-1)|`
+    /// ([`sample_keyframe_indices`]). The decisions of a demo (where the expert turns, stops
+    /// pushing, lets go) are a few steps, which uniform sampling rarely shows; a regression
+    /// head that has seen too few of them averages the actions on either side of a decision
+    /// and stalls there ("Keyframe-focused visual imitation learning", Wen et al., 2021).
+    /// Not in the paper. Left out of the serialised config when 0, so the cache keys of runs
+    /// made before the option existed stay valid.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub keyframe_weight: f64,
     /// Seed of the sampler (default 0).
     pub seed: u64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for SamplerConfig {
@@ -410,6 +425,7 @@ impl Default for SamplerConfig {
             augmentation: None,
             normalize_states: true,
             include_first_step: false,
+            keyframe_weight: 0.0,
             seed: 0,
         }
     }
@@ -442,6 +458,70 @@ pub fn sample_frame_indices_from_start(len: usize, t: usize, rng: &mut impl Rng)
             .into_iter()
             .map(|i| i + 1),
     );
+    idx
+}
+
+/// `t` time indices of a robot demo with `actions` (`[len, dim]`), in time order, distinct
+/// when `len >= t`: step `s` is drawn with probability proportional to
+/// `1 + weight * c_s / mean(c)`, where `c_s = |a_s - a_(s-1)|` (Euclidean; `c_0 = 0`), without
+/// replacement. With `first`, step 0 is always included and the others are drawn from the
+/// steps after it. A demo whose actions never change, a zero `weight` or `len < t` fall
+/// back to the uniform draws of [`sample_frame_indices`] and
+/// [`sample_frame_indices_from_start`].
+pub fn sample_keyframe_indices(
+    actions: &[f32],
+    dim: usize,
+    t: usize,
+    weight: f64,
+    first: bool,
+    rng: &mut impl Rng,
+) -> Vec<usize> {
+    let len = actions.len().checked_div(dim).unwrap_or(0);
+    let uniform = |rng: &mut _| {
+        if first {
+            sample_frame_indices_from_start(len, t, rng)
+        } else {
+            sample_frame_indices(len, t, rng)
+        }
+    };
+    let change: Vec<f64> = (0..len)
+        .map(|s| {
+            if s == 0 {
+                return 0.0;
+            }
+            let (a, b) = (
+                &actions[(s - 1) * dim..s * dim],
+                &actions[s * dim..(s + 1) * dim],
+            );
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| f64::from(y - x).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let start = usize::from(first);
+    let amount = t.saturating_sub(start);
+    let pool = len.saturating_sub(start);
+    let mean = change[start.min(len)..].iter().sum::<f64>() / pool.max(1) as f64;
+    if weight <= 0.0 || pool < amount || amount == 0 || mean.is_nan() || mean <= 0.0 {
+        return uniform(rng);
+    }
+    let drawn = rand::seq::index::sample_weighted(
+        rng,
+        pool,
+        |i| 1.0 + weight * change[start + i] / mean,
+        amount,
+    );
+    let mut idx: Vec<usize> = match drawn {
+        Ok(v) => v.into_iter().map(|i| start + i).collect(),
+        // The weights are finite and at least 1, so this does not happen; stay uniform.
+        Err(_) => return uniform(rng),
+    };
+    if first {
+        idx.push(0);
+    }
+    idx.sort_unstable();
     idx
 }
 
@@ -507,6 +587,12 @@ impl MetaBatchSampler {
             return Err(DataError::Config(
                 "tasks_per_batch and frames must be at least 1".into(),
             ));
+        }
+        if !(config.keyframe_weight.is_finite() && config.keyframe_weight >= 0.0) {
+            return Err(DataError::Config(format!(
+                "sampler keyframe_weight must be finite and at least 0, got {}",
+                config.keyframe_weight
+            )));
         }
         if config.human_domains.iter().any(|d| !d.is_human()) {
             return Err(DataError::Config(
@@ -612,7 +698,16 @@ impl MetaBatchSampler {
         rng: &mut ChaCha8Rng,
         colour: Option<[f32; 3]>,
     ) -> Result<RobotDemo> {
-        let idx = if self.config.include_first_step {
+        let idx = if self.config.keyframe_weight > 0.0 {
+            sample_keyframe_indices(
+                &demo.actions,
+                demo.header.action_dim,
+                self.config.frames,
+                self.config.keyframe_weight,
+                self.config.include_first_step,
+                rng,
+            )
+        } else if self.config.include_first_step {
             sample_frame_indices_from_start(demo.len(), self.config.frames, rng)
         } else {
             sample_frame_indices(demo.len(), self.config.frames, rng)

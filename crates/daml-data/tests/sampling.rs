@@ -7,9 +7,9 @@ use std::sync::Arc;
 use daml_data::augment::rgb_to_hsv;
 use daml_data::file::dequantise;
 use daml_data::{
-    generate, sample_frame_indices, sample_frame_indices_from_start, sample_spread_frame_indices,
-    CacheMode, ColourAugmentation, DataError, Dataset, DatasetOptions, Domain, InnerDemo, Manifest,
-    MetaBatchSampler, SamplerConfig, Split, StateNormalization,
+    generate, sample_frame_indices, sample_frame_indices_from_start, sample_keyframe_indices,
+    sample_spread_frame_indices, CacheMode, ColourAugmentation, DataError, Dataset, DatasetOptions,
+    Domain, InnerDemo, Manifest, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
 };
 use rand::SeedableRng;
 
@@ -49,6 +49,50 @@ fn frame_indices_are_sorted_distinct_when_possible_and_cover_short_demos() {
             "every step of a short demo is used"
         );
     }
+}
+
+#[test]
+fn keyframe_sampling_favours_the_steps_where_the_action_changes() {
+    // 40 steps of a 2-D action that is constant except for a jump at step 20 (a decision).
+    let actions: Vec<f32> = (0..40)
+        .flat_map(|s| if s < 20 { [1.0, 0.0] } else { [-1.0, 0.5] })
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (mut at_jump, mut at_other) = (0usize, 0usize);
+    for _ in 0..500 {
+        let idx = sample_keyframe_indices(&actions, 2, 10, 20.0, true, &mut rng);
+        assert_eq!(idx.len(), 10);
+        assert_eq!(idx[0], 0, "the first step stays");
+        assert!(idx.windows(2).all(|w| w[0] < w[1]), "{idx:?}");
+        at_jump += usize::from(idx.contains(&20));
+        at_other += usize::from(idx.contains(&10));
+    }
+    // Uniformly, a step is drawn in 9 of 39 draws (23 %); step 20 weighs 1 + 20 * 39 = 781
+    // against 1 for the others, so it is nearly always drawn.
+    assert!(
+        at_jump > 490,
+        "the decision step drawn {at_jump} times of 500"
+    );
+    assert!(
+        at_other < 200,
+        "an ordinary step drawn {at_other} times of 500"
+    );
+    // Weight 0, constant actions and short demos fall back to the uniform draws.
+    let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let mut b = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    assert_eq!(
+        sample_keyframe_indices(&actions, 2, 10, 0.0, false, &mut a),
+        sample_frame_indices(40, 10, &mut b)
+    );
+    let flat = vec![0.5f32; 80];
+    assert_eq!(
+        sample_keyframe_indices(&flat, 2, 10, 5.0, true, &mut a),
+        sample_frame_indices_from_start(40, 10, &mut b)
+    );
+    assert_eq!(
+        sample_keyframe_indices(&actions[..8], 2, 10, 5.0, false, &mut a),
+        sample_frame_indices(4, 10, &mut b)
+    );
 }
 
 #[test]
@@ -395,13 +439,40 @@ fn human_domain_filter_and_too_few_tasks() {
         "{err}"
     );
     assert!(MetaBatchSampler::new(
-        ds,
+        ds.clone(),
         SamplerConfig {
             human_domains: vec![Domain::Robot],
             ..config(1)
         }
     )
     .is_err());
+    for bad in [-1.0, f64::NAN] {
+        let err = MetaBatchSampler::new(
+            ds.clone(),
+            SamplerConfig {
+                keyframe_weight: bad,
+                ..config(1)
+            },
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("keyframe_weight"), "{err}");
+    }
+    // At its default the option is left out of the serialised config (cache keys hash it).
+    let plain = serde_json::to_string(&SamplerConfig::default()).unwrap();
+    assert!(!plain.contains("keyframe_weight"), "{plain}");
+    // Keyframe sampling of a real dataset's robot demos gives batches of the usual shape.
+    let b = MetaBatchSampler::new(
+        ds,
+        SamplerConfig {
+            keyframe_weight: 4.0,
+            include_first_step: true,
+            ..config(2)
+        },
+    )
+    .unwrap()
+    .sample(Split::Train, 0)
+    .unwrap();
+    assert!(b.tasks.iter().all(|t| t.robot.frames.t == config(2).frames));
 }
 
 #[test]

@@ -94,11 +94,12 @@ fn main() {
         if it % every == 0 {
             let m = measure(&learner, &test);
             println!(
-                "it {it:5}  own {:.4}  mirrored {:.4}  unadapted {:.4}  identification {:.0} %  ({:.0} s)",
+                "it {it:5}  own {:.4}  mirrored {:.4}  unadapted {:.4}  identification {:.0} %  alpha {:.3}  ({:.0} s)",
                 m.own,
                 m.mirrored,
                 m.unadapted,
                 100.0 * m.identification,
+                learner.state().inner_lr,
                 started.elapsed().as_secs_f64()
             );
         }

@@ -116,7 +116,9 @@ pub struct PolicyConfig {
     /// `ops::spatial_soft_argmax_null`): a channel's feature point shrinks towards the image
     /// centre as its activation fades, so an object that is partly covered (the target
     /// container once the item sits in it) changes its channel's point. Not in the paper.
-    /// Default false.
+    /// Default false (and then left out of the serialised config, so the cache keys of
+    /// runs made before the option existed stay valid).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub soft_argmax_null: bool,
 }
 
@@ -348,6 +350,20 @@ mod tests {
             PolicyConfig::paper(e).unwrap().validate().unwrap();
         }
         assert!(PolicyConfig::paper("juggling").is_err());
+    }
+
+    #[test]
+    fn an_option_at_its_default_is_left_out_of_the_serialised_config() {
+        // Cache keys hash the serialised config: a new option at its default keeps them.
+        let plain = serde_json::to_string(&PolicyConfig::default()).unwrap();
+        assert!(!plain.contains("soft_argmax_null"), "{plain}");
+        let on = PolicyConfig {
+            soft_argmax_null: true,
+            ..PolicyConfig::default()
+        };
+        let text = serde_json::to_string(&on).unwrap();
+        assert!(text.contains("\"soft_argmax_null\":true"), "{text}");
+        assert_eq!(serde_json::from_str::<PolicyConfig>(&text).unwrap(), on);
     }
 
     #[test]

@@ -474,7 +474,7 @@ pub fn evaluate<B: PatchBackend>(
     // The rollouts' world; the demos keep the scene's length.
     let rollout_sim = SimConfig {
         episode_steps: config.episode_steps.or(source.config().sim.episode_steps),
-        ..source.config().sim.clone()
+        ..source.config().sim
     };
     let mut tasks = source.task_specs(Split::Test)?;
     if let Some(n) = config.max_tasks {
