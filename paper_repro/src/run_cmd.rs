@@ -8,7 +8,8 @@ use clap::{Args, ValueEnum};
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
-    evaluate, export_safetensors, read_checkpoint, train, Condition, EvalConfig, TrainConfig,
+    builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, train,
+    Condition, CpuBackend, EvalConfig, TrainConfig,
 };
 use table1::{RunOptions, Table1Config};
 
@@ -45,7 +46,7 @@ pub struct TrainArgs {
     /// Scene of the dataset (placing, pushing, pick-place; selects the preset's settings).
     #[arg(long)]
     scene: String,
-    /// Learner.
+    /// Learner, by its registry name (built in: daml).
     #[arg(long, default_value = "daml")]
     learner: String,
     /// Adaptation loss (any registered loss: temporal, linear, ...).
@@ -166,6 +167,9 @@ pub struct Table1Args {
     /// Use this registered adaptation loss for the DAML row instead of the linear and temporal rows.
     #[arg(long)]
     loss: Option<String>,
+    /// Run only the rows of this learner (by registry name, e.g. daml).
+    #[arg(long)]
+    learner: Option<String>,
     /// Run only these scenes (repeat or comma-separate; default: all of the preset's).
     #[arg(long, value_delimiter = ',')]
     scene: Vec<String>,
@@ -231,6 +235,7 @@ impl OnBackend for TrainArgs {
                 a.scene
             );
         }
+        let learners = builtin_learners::<B>();
         let losses = daml_losses::builtin_losses::<B>();
         let report = train(
             &config,
@@ -240,6 +245,7 @@ impl OnBackend for TrainArgs {
                 resume: a.resume,
                 progress: !a.quiet,
             },
+            &learners,
             &losses,
             &Default::default(),
         )?;
@@ -284,12 +290,14 @@ impl OnBackend for EvalArgs {
             episode_steps: a.episode_steps,
             ..Default::default()
         };
+        let learners = builtin_learners::<B>();
         let losses = daml_losses::builtin_losses::<B>();
         let s = evaluate(
             &a.run,
             &config,
             a.out.as_deref(),
             !a.quiet,
+            &learners,
             &losses,
             &Default::default(),
         )?;
@@ -347,7 +355,14 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
         other => bail!("--checkpoint '{other}': expected best or last"),
     };
     let ckpt = read_checkpoint(&a.run.join(file))?;
-    export_safetensors(&ckpt, &a.out)?;
+    // The learner is rebuilt on the CPU backend by the name in the run's config.
+    let learner = load_learner::<CpuBackend>(
+        &ckpt,
+        &builtin_learners(),
+        &daml_losses::builtin_losses(),
+        &Default::default(),
+    )?;
+    export_safetensors(&*learner, &a.out)?;
     println!(
         "{} (iteration {}) -> {}",
         a.run.join(file).display(),
@@ -377,6 +392,9 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
     };
     if let Some(loss) = &a.loss {
         config = config.with_loss(loss);
+    }
+    if let Some(learner) = &a.learner {
+        config = config.only_learner(learner)?;
     }
     if !a.scene.is_empty() {
         config = config.only_scenes(&a.scene)?;

@@ -104,6 +104,7 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
         &eval,
         Some(&alone_dir),
         false,
+        &daml_pipeline::builtin_learners::<daml_pipeline::CpuBackend>(),
         &daml_losses::builtin_losses::<daml_pipeline::CpuBackend>(),
         &Default::default(),
     )

@@ -1,8 +1,9 @@
 //! The [`MetaLearner`] trait (the paper's Algorithms 1 and 2) and adapted policies.
 
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::{HumanDemo, MetaBatch, Result};
+use crate::{CoreError, HumanDemo, MetaBatch, ParamValues, Result};
 
 /// Losses of one meta-training (or validation) step, averaged over the tasks.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -15,6 +16,10 @@ pub struct MetaStepStats {
     pub aux_loss: f64,
     /// The inner (adaptation) loss before the first inner step.
     pub inner_loss: f64,
+    /// Norm of the gradient of the update (from [`MetaLearner::meta_train_step`]; `None`
+    /// for validation, or where the learner has no gradient).
+    #[serde(default)]
+    pub grad_norm: Option<f64>,
 }
 
 /// One action chosen by a policy for one step.
@@ -33,22 +38,106 @@ pub trait AdaptedPolicy {
     /// Chooses the action for one observation: RGB frame `[3, H, W]` (and optional depth
     /// `[1, H, W]`) plus the robot state.
     fn act(&mut self, rgb: &[f32], depth: Option<&[f32]>, state: &[f32]) -> Result<Action>;
+
+    /// Forgets what the policy carried over from earlier steps (a recurrent state), so that
+    /// one trial cannot leak into the next. Evaluation calls it before every trial; the
+    /// default does nothing (a feedforward policy has nothing to forget).
+    fn reset(&mut self) {}
 }
 
-/// A meta-learner over a backend `B`.
-pub trait MetaLearner {
-    /// The policy it returns from [`MetaLearner::adapt`].
-    type Adapted: AdaptedPolicy;
+impl<P: AdaptedPolicy + ?Sized> AdaptedPolicy for Box<P> {
+    fn act(&mut self, rgb: &[f32], depth: Option<&[f32]>, state: &[f32]) -> Result<Action> {
+        (**self).act(rgb, depth, state)
+    }
 
+    fn reset(&mut self) {
+        (**self).reset()
+    }
+}
+
+/// The sizes of the data a learner is built for, read from a dataset's robot demos (the
+/// pipeline passes them to the learner's constructor when `fit_policy_to_data` is set).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataShapes {
+    /// Scene the data comes from (in messages; empty when not known).
+    pub scene: String,
+    /// Image height in pixels.
+    pub image_height: usize,
+    /// Image width in pixels.
+    pub image_width: usize,
+    /// Whether the demos have depth frames `[1, H, W]` beside the RGB ones.
+    pub depth: bool,
+    /// Robot state dimension.
+    pub state_dim: usize,
+    /// Action (command) dimension.
+    pub action_dim: usize,
+    /// Whether the robot demos carry gripper commands.
+    pub gripper: bool,
+    /// Length of the final gripper pose of a robot demo (0: none).
+    pub final_pose_dim: usize,
+    /// Whether the robot demos carry a contact pose.
+    pub contact_pose: bool,
+}
+
+/// A meta-learner, usable as `Box<dyn MetaLearner>` so that the pipeline trains, validates,
+/// adapts, checkpoints and exports any registered learner without knowing which one it is.
+///
+/// The backend and the architecture are the implementation's business; everything that
+/// crosses the trait is host data. The state of a checkpoint is JSON
+/// ([`MetaLearner::state_json`]): each learner chooses its own layout (see
+/// [`state_to_json`] for keeping `f32` values short and exact).
+pub trait MetaLearner {
     /// Registry name.
     fn name(&self) -> &str;
 
-    /// One outer update from a meta-batch (Algorithm 1, one iteration).
+    /// One outer update from a meta-batch (Algorithm 1, one iteration). A step whose losses
+    /// or gradients are NaN or infinite is refused with [`crate::CoreError::NonFinite`] and
+    /// leaves the learner unchanged. The returned stats carry the update's gradient norm
+    /// where the learner has one.
     fn meta_train_step(&mut self, batch: &MetaBatch) -> Result<MetaStepStats>;
 
     /// The meta-objective on a batch without updating anything (validation).
     fn evaluate(&self, batch: &MetaBatch) -> Result<MetaStepStats>;
 
     /// Adapts to a new task from one human demo (Algorithm 2).
-    fn adapt(&self, demo: &HumanDemo) -> Result<Self::Adapted>;
+    fn adapt(&self, demo: &HumanDemo) -> Result<Box<dyn AdaptedPolicy>>;
+
+    /// The policy without any demo (the `unadapted` control of the evaluation: how much
+    /// does the demo help?).
+    fn unadapted(&self) -> Result<Box<dyn AdaptedPolicy>>;
+
+    /// The sizes of the observations and actions the learner works on (the evaluation
+    /// renders its observations at this image size).
+    fn shapes(&self) -> DataShapes;
+
+    /// The learner's resolved options (defaults filled in, data shapes fitted, seed set),
+    /// in the form its constructor reads them: the run's config records them, so a resumed
+    /// run is checked against what was actually built.
+    fn options_json(&self) -> Result<serde_json::Value>;
+
+    /// Everything a checkpoint needs to resume the learner bit for bit (parameters,
+    /// optimiser state, step count).
+    fn state_json(&self) -> Result<serde_json::Value>;
+
+    /// Replaces the learner's state with one from [`MetaLearner::state_json`] of a learner
+    /// built with the same options; a state that does not fit is a clear error.
+    fn load_state_json(&mut self, state: &serde_json::Value) -> Result<()>;
+
+    /// The parameters to export (safetensors), under their names (`conv.0.weight`, ...).
+    fn named_params(&self) -> Result<ParamValues>;
+}
+
+/// A serialisable value as JSON for [`MetaLearner::state_json`], through its text, so that
+/// `f32` values keep their shortest decimal form (`serde_json::to_value` would widen them to
+/// `f64` digits) and parse back to the same bits.
+pub fn state_to_json<T: Serialize>(value: &T) -> Result<serde_json::Value> {
+    let text = serde_json::to_string(value)
+        .map_err(|e| CoreError::config("learner state", e.to_string()))?;
+    serde_json::from_str(&text).map_err(|e| CoreError::config("learner state", e.to_string()))
+}
+
+/// The typed state back from [`state_to_json`]; `what` names it in the error.
+pub fn state_from_json<T: DeserializeOwned>(value: &serde_json::Value, what: &str) -> Result<T> {
+    T::deserialize(value).map_err(|e| CoreError::config(what, e.to_string()))
 }

@@ -32,7 +32,9 @@ pub use demo::{
 };
 pub use embodiment::{Embodiment, JointLimit, Pose, Twist};
 pub use error::{CoreError, Result};
-pub use learner::{Action, AdaptedPolicy, MetaLearner, MetaStepStats};
+pub use learner::{
+    state_from_json, state_to_json, Action, AdaptedPolicy, DataShapes, MetaLearner, MetaStepStats,
+};
 pub use loss::{AdaptationLoss, LossInput};
 pub use params::{Init, ParamSet, ParamSpec, ParamValues};
 pub use policy::{ActionDistribution, AuxPose, Observations, Policy, PolicyOutput, Targets};

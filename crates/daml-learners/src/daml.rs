@@ -5,8 +5,9 @@ use std::sync::Arc;
 use burn_autodiff::Autodiff;
 use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor, TensorData};
 use daml_core::{
-    Action, AdaptationLoss, AdaptedPolicy, CoreError, HumanDemo, LossInput, MetaBatch, MetaLearner,
-    MetaStepStats, Observations, ParamSet, ParamSpec, ParamValues, Policy, Registry, Targets,
+    state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, CoreError, DataShapes,
+    HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations, ParamSet, ParamSpec,
+    ParamValues, Policy, Registry, Targets,
 };
 use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -519,6 +520,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             bc_loss: bc.into_scalar().elem::<f64>(),
             aux_loss: aux.into_scalar().elem::<f64>(),
             inner_loss,
+            grad_norm: None,
         };
         if !stats.meta_loss.is_finite() {
             return Err(CoreError::NonFinite {
@@ -642,6 +644,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             bc_loss: bc.into_scalar().elem::<f64>(),
             aux_loss: aux.into_scalar().elem::<f64>(),
             inner_loss: f64::NAN,
+            grad_norm: None,
         })
     }
 
@@ -696,16 +699,39 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     }
 }
 
-impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
-    type Adapted = AdaptedDaml<B, P>;
-
+impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
     fn name(&self) -> &str {
         "daml"
     }
 
+    /// Computes the exact meta-gradients, refuses a step whose losses or gradient norm are
+    /// not finite (nothing is applied), then takes the Adam step.
     fn meta_train_step(&mut self, batch: &MetaBatch) -> daml_core::Result<MetaStepStats> {
         let grads = self.meta_gradients(batch)?;
-        let stats = grads.stats.clone();
+        let grad_norm = grads
+            .theta
+            .iter()
+            .chain(&grads.psi)
+            .chain(&grads.inner_lr)
+            .map(|g| g.clone().powf_scalar(2.0).sum().into_scalar().elem::<f64>())
+            .sum::<f64>()
+            .sqrt();
+        let mut stats = grads.stats.clone();
+        for (what, value) in [
+            ("meta-loss", stats.meta_loss),
+            ("behaviour-cloning loss", stats.bc_loss),
+            ("adaptation loss", stats.inner_loss),
+            ("auxiliary loss", stats.aux_loss),
+            ("meta-gradient norm", grad_norm),
+        ] {
+            if !value.is_finite() {
+                return Err(CoreError::NonFinite {
+                    what: what.into(),
+                    value,
+                });
+            }
+        }
+        stats.grad_norm = Some(grad_norm);
         self.apply(grads)?;
         Ok(stats)
     }
@@ -719,7 +745,56 @@ impl<B: Backend, P: NestedPolicy<B>> MetaLearner for Daml<B, P> {
         Ok(stats)
     }
 
-    fn adapt(&self, demo: &HumanDemo) -> daml_core::Result<Self::Adapted> {
+    fn adapt(&self, demo: &HumanDemo) -> daml_core::Result<Box<dyn AdaptedPolicy>> {
+        Ok(Box::new(self.adapt_to(demo)?))
+    }
+
+    fn unadapted(&self) -> daml_core::Result<Box<dyn AdaptedPolicy>> {
+        Ok(Box::new(self.with_params(self.theta())))
+    }
+
+    fn shapes(&self) -> DataShapes {
+        crate::policy_shapes(&self.config.policy)
+    }
+
+    fn options_json(&self) -> daml_core::Result<serde_json::Value> {
+        state_to_json(&self.config)
+    }
+
+    fn state_json(&self) -> daml_core::Result<serde_json::Value> {
+        state_to_json(&self.state())
+    }
+
+    fn load_state_json(&mut self, state: &serde_json::Value) -> daml_core::Result<()> {
+        let state: DamlState = state_from_json(state, "checkpoint DAML state")?;
+        if state.config != self.config {
+            return Err(CoreError::config(
+                "checkpoint DAML state",
+                "it was saved by a DAML learner with other options than this run's `daml` table",
+            ));
+        }
+        Ok(self.load_state(&state)?)
+    }
+
+    /// theta under the policy's parameter names (`conv.0.weight`, `fc.0.weight`, ...) and
+    /// psi prefixed `loss.`.
+    fn named_params(&self) -> daml_core::Result<ParamValues> {
+        let s = self.state();
+        let mut specs: Vec<ParamSpec> = s.theta.specs;
+        specs.extend(s.psi.specs.iter().map(|p| ParamSpec {
+            name: format!("loss.{}", p.name),
+            ..p.clone()
+        }));
+        let mut values = s.theta.values;
+        values.extend(s.psi.values);
+        Ok(ParamValues { specs, values })
+    }
+}
+
+impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
+    /// Algorithm 2 on a human demo: the policy adapted to it, as its concrete type
+    /// ([`MetaLearner::adapt`] boxes it).
+    pub fn adapt_to(&self, demo: &HumanDemo) -> daml_core::Result<AdaptedDaml<B, P>> {
         if AdaptationLoss::<B>::needs_actions(&*self.loss) {
             return Err(CoreError::Unsupported(format!(
                 "adaptation loss '{}' needs a demo with actions, not a human video",

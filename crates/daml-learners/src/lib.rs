@@ -11,9 +11,14 @@
 
 mod adam;
 mod daml;
+mod registry;
 
 pub use adam::{Adam, AdamConfig, AdamState};
 pub use daml::{AdaptedDaml, Daml, DamlConfig, DamlState, LossSelection, MetaGradients};
+pub use registry::{
+    build_daml, builtin_learners, fit_policy, policy_shapes, register_builtin, LearnerConstructor,
+    LearnerSpec,
+};
 
 use burn_autodiff::Autodiff;
 use burn_tensor::backend::Backend;

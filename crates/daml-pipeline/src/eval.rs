@@ -29,13 +29,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use daml_core::{
-    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, MetaLearner, Registry, RobotDemo, Sequence,
+    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, Registry, RobotDemo, Sequence,
 };
 use daml_data::file::{dequantise, quantise};
 use daml_data::{
     write_demo_file, Demo, Domain as DataDomain, Manifest, StateNormalization, StoredDemo,
 };
-use daml_learners::Daml;
+use daml_learners::LearnerConstructor;
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_render::Resolution;
@@ -46,7 +46,7 @@ use daml_sim::{
 use serde::{Deserialize, Serialize};
 
 use crate::io::{progress_bar, read_json, write_json};
-use crate::train::{read_checkpoint, Checkpoint};
+use crate::train::{load_learner, read_checkpoint, Checkpoint};
 use crate::{PipelineError, Result};
 
 /// Settings of an evaluation.
@@ -235,8 +235,8 @@ impl EvalSummary {
 }
 
 /// The adapted policy as a controller: normalises states, quantises images like the dataset.
-struct NormalisedController<P> {
-    policy: P,
+struct NormalisedController {
+    policy: Box<dyn AdaptedPolicy>,
     normalization: Option<StateNormalization>,
 }
 
@@ -244,7 +244,7 @@ fn quantised(v: &[f32]) -> Vec<f32> {
     v.iter().map(|x| dequantise(quantise(*x))).collect()
 }
 
-impl<P: AdaptedPolicy> Controller for NormalisedController<P> {
+impl Controller for NormalisedController {
     fn act(&mut self, obs: &Observation) -> daml_sim::Result<Action> {
         let mut state = obs.state.clone();
         if let Some(n) = &self.normalization {
@@ -422,11 +422,15 @@ struct RunInfoView {
 /// With `config.controls`, each task's trials are run under every [`Condition`] from the
 /// same placements; `summary.counts` and `summary.success_rate` stay the adapted numbers and
 /// `summary.controls` holds every condition. GIFs are written for the adapted policy only.
+///
+/// The run's learner is rebuilt from `learners` by the name in its config, with adaptation
+/// losses from `losses`; the adapted policy is [`AdaptedPolicy::reset`] before every trial.
 pub fn evaluate<B: PatchBackend>(
     run_dir: &Path,
     config: &EvalConfig,
     out_dir: Option<&Path>,
     progress: bool,
+    learners: &Registry<LearnerConstructor<B>>,
     losses: &Registry<LossConstructor<B>>,
     device: &B::Device,
 ) -> Result<EvalSummary> {
@@ -456,12 +460,13 @@ pub fn evaluate<B: PatchBackend>(
     let info: RunInfoView = read_json(&run_dir.join("config.json"))?;
     let manifest = Manifest::read(&info.data_dir)?;
     let scene = SceneKind::parse(&manifest.scene)?;
-    let policy = &ckpt.learner.config.policy;
+    let learner = load_learner(&ckpt, learners, losses, device)?;
+    let shapes = learner.shapes();
     let frames = ckpt.config.sampler.frames;
     let sim = SimConfig {
         resolution: Resolution {
-            width: policy.image_width,
-            height: policy.image_height,
+            width: shapes.image_width,
+            height: shapes.image_height,
         },
         ..SimConfig::default()
     };
@@ -486,7 +491,6 @@ pub fn evaluate<B: PatchBackend>(
             scene.name()
         )));
     }
-    let learner = Daml::<B>::from_state_with_losses(&ckpt.learner, losses, device)?;
     let out = out_dir.map_or_else(|| run_dir.join("eval"), Path::to_path_buf);
     std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
         path: out.clone(),
@@ -543,7 +547,7 @@ pub fn evaluate<B: PatchBackend>(
                     learner.adapt(&subsample(v, frames)?)?,
                     v.meta.demonstrator.clone(),
                 ),
-                None => (learner.unadapted(), "none".to_string()),
+                None => (learner.unadapted()?, "none".to_string()),
             };
             let mut controller = NormalisedController {
                 policy,
@@ -553,6 +557,8 @@ pub fn evaluate<B: PatchBackend>(
             for trial in 0..config.trials {
                 // The same placements for every condition: the trials are paired.
                 let seed = episode_seed(config.seed, ti, u64::from(trial));
+                // Nothing carries over from the previous trial (a recurrent state).
+                controller.policy.reset();
                 let mut world = World::new(
                     task,
                     Domain::Robot,

@@ -1,6 +1,7 @@
 //! The DAML pipeline: meta-training runs and their evaluation on held-out objects.
 //!
-//! * [`train`]: meta-trains a learner on a dataset directory into a run directory, with a
+//! * [`train`]: meta-trains a learner (any learner of the registry, by the name in
+//!   [`TrainConfig::learner`], through `daml_core::MetaLearner`) on a dataset directory into a run directory, with a
 //!   progress bar, metrics (`metrics.jsonl`), periodic validation, atomic checkpoints,
 //!   exact resume, model selection by validation loss, a learning-curve PNG, a NaN/inf stop
 //!   that keeps the last good checkpoint, and a safetensors export of the selected policy.
@@ -20,7 +21,7 @@
 //! | `checkpoint.json` | the latest [`Checkpoint`]: learner state, optimiser, normalisation |
 //! | `best.json` | the checkpoint with the lowest validation loss (model selection) |
 //! | `learning_curve.png` | training and validation meta-loss |
-//! | `policy.safetensors` | the selected policy's theta (`conv.0.weight`, ...) and psi (`loss.*`) |
+//! | `policy.safetensors` | the selected learner's named parameters (DAML: theta `conv.0.weight`, ... and psi `loss.*`) |
 //! | `eval/` | `summary.json`, `episodes.json`, rollout `*.mcap` and `*.gif` from [`evaluate`] |
 
 mod error;
@@ -33,9 +34,14 @@ pub use eval::{
     evaluate, mirrored_task, Condition, ConditionSummary, EpisodeResult, EvalConfig, EvalSummary,
 };
 pub use train::{
-    export_safetensors, fit_policy_to_dataset, read_checkpoint, train, BestModel, Checkpoint,
-    Identification, MetricRecord, ModelSelection, TrainConfig, TrainReport,
+    build_learner, dataset_shapes, export_safetensors, fit_policy_to_dataset, load_learner,
+    read_checkpoint, read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord,
+    ModelSelection, TrainConfig, TrainReport,
 };
+
+/// The learner registry's types, re-exported: [`train`] and [`evaluate`] take a
+/// `Registry<LearnerConstructor<B>>` (start from [`builtin_learners`] and register your own).
+pub use daml_learners::{builtin_learners, LearnerConstructor, LearnerSpec};
 
 /// The CPU backend pipeline runs use by default (DAML wraps it in two autodiff layers).
 /// [`train`] and [`evaluate`] are generic over any `daml_nn::PatchBackend`.

@@ -11,21 +11,19 @@
 //!   is never applied; the run stops with [`PipelineError::NonFinite`] and the files on disk
 //!   are the last good checkpoint.
 
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use daml_core::burn_tensor::ElementConversion;
-use daml_core::{
-    MetaBatch, MetaLearner, MetaStepStats, ParamSpec, ParamValues, Registry, TaskDemos,
-};
+use daml_core::{DataShapes, MetaBatch, MetaLearner, MetaStepStats, Registry, TaskDemos};
 use daml_data::{
     Dataset, DatasetOptions, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
 };
-use daml_learners::{Daml, DamlConfig, DamlState};
+use daml_learners::{DamlConfig, LearnerConstructor, LearnerSpec};
 use daml_losses::LossConstructor;
-use daml_nn::{AuxPose, PatchBackend, PolicyConfig};
+use daml_nn::{PatchBackend, PolicyConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::io::{progress_bar, read_json, write_json};
@@ -36,10 +34,17 @@ use crate::{PipelineError, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
-    /// Learner (default `daml`; the DA-LSTM and contextual learners are not implemented yet).
+    /// Learner, by its name in the learner registry (default `daml`; see
+    /// `daml_learners::builtin_learners`, or register your own).
     pub learner: String,
-    /// DAML settings: policy, adaptation loss, inner steps and step size, optimiser.
+    /// DAML settings: policy, adaptation loss, inner steps and step size, optimiser. These
+    /// are the options of the learner `daml` (the `[daml]` table of a config).
     pub daml: DamlConfig,
+    /// Options of the other learners, by learner name (`[learner_options.NAME]`; default
+    /// empty: a learner without an entry gets its defaults). Only the entry of `learner` is
+    /// read; DAML's options are the `daml` table, never an entry here.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub learner_options: BTreeMap<String, serde_json::Value>,
     /// Meta-batch sampling (tasks per batch, frames per demo, augmentation, normalisation).
     pub sampler: SamplerConfig,
     /// Meta-training iterations (default 1000; the paper: 50k-75k).
@@ -66,6 +71,7 @@ impl Default for TrainConfig {
         TrainConfig {
             learner: "daml".into(),
             daml: DamlConfig::default(),
+            learner_options: BTreeMap::new(),
             sampler: SamplerConfig::default(),
             iterations: 1000,
             val_every: 100,
@@ -82,11 +88,13 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<()> {
-        if self.learner != "daml" {
-            return Err(PipelineError::Config(format!(
-                "learner '{}' is not implemented (available: daml; da-lstm and contextual come later)",
-                self.learner
-            )));
+        if self.learner.is_empty() {
+            return Err(PipelineError::Config("learner must not be empty".into()));
+        }
+        if self.learner_options.contains_key(DAML) {
+            return Err(PipelineError::Config(
+                "learner_options.daml: the options of learner 'daml' are the `daml` table".into(),
+            ));
         }
         for (name, v) in [
             ("iterations", self.iterations),
@@ -97,7 +105,34 @@ impl TrainConfig {
                 return Err(PipelineError::Config(format!("{name} must be at least 1")));
             }
         }
-        self.daml.validate()?;
+        if self.learner == DAML {
+            self.daml.validate()?;
+        }
+        Ok(())
+    }
+
+    /// The options of the chosen learner, as its constructor reads them: the `daml` table
+    /// for `daml`, `learner_options.NAME` for any other (`null` when absent: its defaults).
+    pub fn learner_options_json(&self) -> Result<serde_json::Value> {
+        if self.learner == DAML {
+            Ok(daml_core::state_to_json(&self.daml)?)
+        } else {
+            Ok(self
+                .learner_options
+                .get(&self.learner)
+                .cloned()
+                .unwrap_or(serde_json::Value::Null))
+        }
+    }
+
+    /// Replaces the chosen learner's options by `options` (the resolved ones a learner
+    /// reports through `MetaLearner::options_json`).
+    pub fn set_learner_options(&mut self, options: serde_json::Value) -> Result<()> {
+        if self.learner == DAML {
+            self.daml = daml_core::state_from_json(&options, "resolved options of learner 'daml'")?;
+        } else {
+            self.learner_options.insert(self.learner.clone(), options);
+        }
         Ok(())
     }
 
@@ -110,8 +145,11 @@ impl TrainConfig {
     }
 }
 
-/// Sets the policy's input and output sizes from the dataset's robot demos.
-pub fn fit_policy_to_dataset(policy: &mut PolicyConfig, dataset: &Dataset) -> Result<()> {
+/// The name of the DAML learner, whose options are the `daml` table.
+const DAML: &str = "daml";
+
+/// The data shapes of a dataset, read from its first robot demo.
+pub fn dataset_shapes(dataset: &Dataset) -> Result<DataShapes> {
     let first = dataset
         .tasks()
         .iter()
@@ -119,20 +157,56 @@ pub fn fit_policy_to_dataset(policy: &mut PolicyConfig, dataset: &Dataset) -> Re
         .ok_or_else(|| PipelineError::Config("the dataset has no robot demo".into()))?;
     let demo = dataset.demo(first)?;
     let h = &demo.header;
-    policy.image_height = h.height;
-    policy.image_width = h.width;
-    policy.depth = h.depth;
-    policy.state_dim = h.state_dim;
-    policy.action_dim = h.action_dim;
-    policy.gripper = h.gripper;
-    if policy.aux_poses.contains(&AuxPose::Contact) && h.contact_pose.is_none() {
-        return Err(PipelineError::Config(format!(
-            "the policy predicts a contact pose but the {} demos have none (remove 'contact' from aux_poses)",
-            h.meta.scene
-        )));
-    }
-    policy.validate()?;
+    Ok(DataShapes {
+        scene: h.meta.scene.clone(),
+        image_height: h.height,
+        image_width: h.width,
+        depth: h.depth,
+        state_dim: h.state_dim,
+        action_dim: h.action_dim,
+        gripper: h.gripper,
+        final_pose_dim: h.final_pose.len(),
+        contact_pose: h.contact_pose.is_some(),
+    })
+}
+
+/// Sets the policy's input and output sizes from the dataset's robot demos.
+pub fn fit_policy_to_dataset(policy: &mut PolicyConfig, dataset: &Dataset) -> Result<()> {
+    daml_learners::fit_policy(policy, &dataset_shapes(dataset)?)?;
     Ok(())
+}
+
+/// Builds the learner `config.learner` from `learners` with its options (see
+/// [`TrainConfig::learner_options_json`]), fitted to `shapes` when given, seeded with the
+/// run's seed.
+pub fn build_learner<B: PatchBackend>(
+    config: &TrainConfig,
+    shapes: Option<&DataShapes>,
+    learners: &Registry<LearnerConstructor<B>>,
+    losses: &Registry<LossConstructor<B>>,
+    device: &B::Device,
+) -> Result<Box<dyn MetaLearner>> {
+    let build = learners.get(&config.learner)?;
+    let options = config.learner_options_json()?;
+    Ok(build(&LearnerSpec {
+        options: &options,
+        shapes,
+        seed: config.seed,
+        losses,
+        device,
+    })?)
+}
+
+/// Rebuilds a checkpoint's learner (from its run config) and loads its state.
+pub fn load_learner<B: PatchBackend>(
+    ckpt: &Checkpoint,
+    learners: &Registry<LearnerConstructor<B>>,
+    losses: &Registry<LossConstructor<B>>,
+    device: &B::Device,
+) -> Result<Box<dyn MetaLearner>> {
+    let mut learner = build_learner(&ckpt.config, None, learners, losses, device)?;
+    learner.load_state_json(&ckpt.learner)?;
+    Ok(learner)
 }
 
 /// The selected model so far.
@@ -200,8 +274,11 @@ pub struct Checkpoint {
     pub iteration: u64,
     /// The run's resolved config.
     pub config: TrainConfig,
-    /// Learner state: policy and loss parameters, inner step size, Adam moments, step.
-    pub learner: DamlState,
+    /// Learner state, as the learner writes it (`MetaLearner::state_json`); for DAML a
+    /// `daml_learners::DamlState`: policy and loss parameters, inner step size, Adam
+    /// moments, step (the same layout as before learners were plugins, so older
+    /// checkpoints load and resume).
+    pub learner: serde_json::Value,
     /// Robot-state statistics of the training split (apply them to observations at test time).
     pub normalization: Option<StateNormalization>,
     /// The best validated model so far.
@@ -272,6 +349,13 @@ struct RunInfo {
     config: TrainConfig,
     data_dir: PathBuf,
     data_manifest_sha256: String,
+}
+
+/// The resolved config of the run in `run_dir` (its `config.json`: learner options fitted
+/// to the data and seeded, as the run's learner was built).
+pub fn read_run_config(run_dir: &Path) -> Result<TrainConfig> {
+    let info: RunInfo = read_json(&run_dir.join("config.json"))?;
+    Ok(info.config)
 }
 
 fn file_sha256(path: &Path) -> Result<String> {
@@ -474,18 +558,11 @@ pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Exports a checkpoint's policy (theta, under its parameter names such as `conv.0.weight`,
-/// `fc.0.weight`) and adaptation-loss parameters (psi, prefixed `loss.`) to safetensors.
-pub fn export_safetensors(ckpt: &Checkpoint, path: &Path) -> Result<()> {
-    let s = &ckpt.learner;
-    let mut specs: Vec<ParamSpec> = s.theta.specs.clone();
-    specs.extend(s.psi.specs.iter().map(|p| ParamSpec {
-        name: format!("loss.{}", p.name),
-        ..p.clone()
-    }));
-    let mut values = s.theta.values.clone();
-    values.extend(s.psi.values.iter().cloned());
-    let all = ParamValues { specs, values };
+/// Exports a learner's named parameters (`MetaLearner::named_params`; for DAML the policy's
+/// theta under its parameter names such as `conv.0.weight`, `fc.0.weight`, and the
+/// adaptation loss's psi prefixed `loss.`) to safetensors.
+pub fn export_safetensors(learner: &dyn MetaLearner, path: &Path) -> Result<()> {
+    let all = learner.named_params()?;
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -541,8 +618,8 @@ fn add_stats(sum: &mut MetaStepStats, s: &MetaStepStats) {
 }
 
 /// The mean meta-loss statistics of the first `batches` validation batches.
-fn validation_stats<B: PatchBackend>(
-    learner: &Daml<B>,
+fn validation_stats(
+    learner: &dyn MetaLearner,
     sampler: &MetaBatchSampler,
     batches: u64,
 ) -> Result<MetaStepStats> {
@@ -559,13 +636,14 @@ fn validation_stats<B: PatchBackend>(
         bc_loss: sum.bc_loss / n,
         aux_loss: sum.aux_loss / n,
         inner_loss: sum.inner_loss / n,
+        grad_norm: None,
     })
 }
 
 /// Task identification on `batches` fixed batches of `split` (see [`Identification`]);
 /// `None` when no batch has two tasks to compare.
-fn identification<B: PatchBackend>(
-    learner: &Daml<B>,
+fn identification(
+    learner: &dyn MetaLearner,
     sampler: &MetaBatchSampler,
     split: Split,
     batches: u64,
@@ -617,8 +695,8 @@ fn identification<B: PatchBackend>(
 /// Validates the current model: the validation meta-loss and identification, and the same
 /// identification on fixed training batches (a gap between the two is overfitting to the
 /// training objects).
-fn validate_model<B: PatchBackend>(
-    learner: &Daml<B>,
+fn validate_model(
+    learner: &dyn MetaLearner,
     val_sampler: &MetaBatchSampler,
     train_sampler: &MetaBatchSampler,
     batches: u64,
@@ -630,27 +708,36 @@ fn validate_model<B: PatchBackend>(
     })
 }
 
-/// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs),
-/// with adaptation losses from `losses` (for example `daml_losses::builtin_losses()` plus a
-/// user's own).
+/// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs):
+/// the learner `config.learner` from `learners` (for example
+/// `daml_learners::builtin_learners()` plus a user's own), with adaptation losses from
+/// `losses` (`daml_losses::builtin_losses()` plus a user's own).
 pub fn train<B: PatchBackend>(
     config: &TrainConfig,
     data_dir: &Path,
     run_dir: &Path,
     options: TrainOptions,
+    learners: &Registry<LearnerConstructor<B>>,
     losses: &Registry<LossConstructor<B>>,
     device: &B::Device,
 ) -> Result<TrainReport> {
     config.validate()?;
+    learners.get(&config.learner)?;
     let mut config = config.seeded();
     std::fs::create_dir_all(run_dir).map_err(|source| PipelineError::Io {
         path: run_dir.to_path_buf(),
         source,
     })?;
     let dataset = Arc::new(Dataset::open(data_dir, &config.dataset)?);
-    if config.fit_policy_to_data {
-        fit_policy_to_dataset(&mut config.daml.policy, &dataset)?;
-    }
+    let shapes = if config.fit_policy_to_data {
+        Some(dataset_shapes(&dataset)?)
+    } else {
+        None
+    };
+    // The learner as configured; its resolved options (fitted, seeded) go into the run's
+    // config, which a resumed run must match.
+    let mut learner = build_learner(&config, shapes.as_ref(), learners, losses, device)?;
+    config.set_learner_options(learner.options_json()?)?;
     let info = RunInfo {
         config: config.clone(),
         data_dir: data_dir.to_path_buf(),
@@ -693,25 +780,18 @@ pub fn train<B: PatchBackend>(
     };
     write_json(&info_path, &info)?;
 
-    let (mut learner, normalization, start, mut best) = match &resumed {
-        Some(c) => (
-            Daml::<B>::from_state_with_losses(&c.learner, losses, device)?,
-            c.normalization.clone(),
-            c.iteration,
-            c.best,
-        ),
+    let (normalization, start, mut best) = match &resumed {
+        Some(c) => {
+            learner.load_state_json(&c.learner)?;
+            (c.normalization.clone(), c.iteration, c.best)
+        }
         None => {
             let n = if config.sampler.normalize_states {
                 Some(StateNormalization::compute(&dataset, Split::Train)?)
             } else {
                 None
             };
-            (
-                Daml::<B>::new_with_losses(config.daml.clone(), losses, device)?,
-                n,
-                0,
-                None,
-            )
+            (n, 0, None)
         }
     };
     let sampler = MetaBatchSampler::with_normalization(
@@ -743,13 +823,13 @@ pub fn train<B: PatchBackend>(
         resumed.as_ref().map(|_| start),
     )?;
     let clock = Instant::now();
-    let save = |learner: &Daml<B>, iteration: u64, best: Option<BestModel>, path: &Path| {
+    let save = |learner: &dyn MetaLearner, iteration: u64, best: Option<BestModel>, path: &Path| {
         write_json(
             path,
             &Checkpoint {
                 iteration,
                 config: config.clone(),
-                learner: learner.state(),
+                learner: learner.state_json()?,
                 normalization: normalization.clone(),
                 best,
             },
@@ -757,7 +837,7 @@ pub fn train<B: PatchBackend>(
     };
     if start == 0 {
         if let Some(vs) = &val_sampler {
-            let v = validate_model(&learner, vs, &train_probe, config.val_batches)?;
+            let v = validate_model(&*learner, vs, &train_probe, config.val_batches)?;
             log.push(MetricRecord {
                 identification: v.id,
                 train_identification: v.train_id,
@@ -769,7 +849,7 @@ pub fn train<B: PatchBackend>(
                 id_accuracy: v.id.map(|i| i.accuracy),
                 id_tasks: v.id.map(|i| i.tasks),
             });
-            save(&learner, 0, best, &best_path)?;
+            save(&*learner, 0, best, &best_path)?;
         }
     }
 
@@ -791,40 +871,32 @@ pub fn train<B: PatchBackend>(
                 "the batch sampler stopped".into(),
             ))
         })?;
-        let grads = match learner.meta_gradients(&batch) {
-            Ok(g) => g,
+        // The learner refuses a non-finite step (nothing applied); the stats are checked
+        // again here so that no learner can log or checkpoint a NaN.
+        let stats = match learner.meta_train_step(&batch) {
+            Ok(s) => s,
             Err(daml_core::CoreError::NonFinite { what, value }) => {
                 bar.abandon();
                 return Err(non_finite(it + 1, &what, value, &ckpt_path));
             }
             Err(e) => return Err(e.into()),
         };
-        let grad_norm = grads
-            .theta
-            .iter()
-            .chain(&grads.psi)
-            .chain(&grads.inner_lr)
-            .map(|g| g.clone().powf_scalar(2.0).sum().into_scalar().elem::<f64>())
-            .sum::<f64>()
-            .sqrt();
-        let stats = grads.stats.clone();
-        if let Err(e) = check_finite(it + 1, &stats, grad_norm, &ckpt_path) {
+        if let Err(e) = check_finite(it + 1, &stats, stats.grad_norm.unwrap_or(0.0), &ckpt_path) {
             bar.abandon();
             return Err(e);
         }
-        learner.apply(grads)?;
         let done = it + 1;
         log.push(record(
             done,
             "train",
             &stats,
-            Some(grad_norm),
+            stats.grad_norm,
             clock.elapsed().as_secs_f64(),
         ))?;
         last_train = Some(stats.meta_loss);
         if done % config.val_every == 0 || done == config.iterations {
             if let Some(vs) = &val_sampler {
-                let v = validate_model(&learner, vs, &train_probe, config.val_batches)?;
+                let v = validate_model(&*learner, vs, &train_probe, config.val_batches)?;
                 log.push(MetricRecord {
                     identification: v.id,
                     train_identification: v.train_id,
@@ -846,12 +918,12 @@ pub fn train<B: PatchBackend>(
                 };
                 if best.is_none_or(|b| config.select_by.prefers(&candidate, &b)) {
                     best = Some(candidate);
-                    save(&learner, done, best, &best_path)?;
+                    save(&*learner, done, best, &best_path)?;
                 }
             }
         }
         if done % config.checkpoint_every == 0 || done == config.iterations {
-            save(&learner, done, best, &ckpt_path)?;
+            save(&*learner, done, best, &ckpt_path)?;
         }
         bar.set_position(done);
         bar.set_message(format!(
@@ -864,7 +936,7 @@ pub fn train<B: PatchBackend>(
     bar.finish_and_clear();
     drop(batches);
     if todo == 0 && !ckpt_path.exists() {
-        save(&learner, start, best, &ckpt_path)?;
+        save(&*learner, start, best, &ckpt_path)?;
     }
     if val_sampler.is_none() {
         // No validation split: the selected model is the last one.
@@ -874,8 +946,8 @@ pub fn train<B: PatchBackend>(
         })?;
     }
     plot_learning_curve(run_dir)?;
-    let selected = read_checkpoint(&best_path)?;
-    export_safetensors(&selected, &run_dir.join("policy.safetensors"))?;
+    let selected = load_learner(&read_checkpoint(&best_path)?, learners, losses, device)?;
+    export_safetensors(&*selected, &run_dir.join("policy.safetensors"))?;
     let secs = clock.elapsed().as_secs_f64();
     Ok(TrainReport {
         run_dir: run_dir.to_path_buf(),
@@ -935,6 +1007,10 @@ mod tests {
         c
     }
 
+    fn daml_state(c: &Checkpoint) -> daml_learners::DamlState {
+        serde_json::from_value(c.learner.clone()).unwrap()
+    }
+
     fn opts(resume: bool) -> TrainOptions {
         TrainOptions {
             resume,
@@ -948,6 +1024,7 @@ mod tests {
             data,
             out,
             opts(resume),
+            &daml_learners::builtin_learners(),
             &daml_losses::builtin_losses(),
             &Default::default(),
         )
@@ -1032,6 +1109,29 @@ mod tests {
     }
 
     #[test]
+    fn a_checkpoint_whose_state_does_not_fit_is_a_clear_error() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        dataset(&data);
+        let out = tmp.path().join("run");
+        run(&tiny(2), &data, &out, false).unwrap();
+        let path = out.join("checkpoint.json");
+        let mut ckpt: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        ckpt["learner"]
+            .as_object_mut()
+            .unwrap()
+            .remove("theta")
+            .unwrap();
+        std::fs::write(&path, serde_json::to_vec(&ckpt).unwrap()).unwrap();
+        let e = run(&tiny(4), &data, &out, true).unwrap_err().to_string();
+        assert!(
+            e.contains("checkpoint DAML state") && e.contains("theta"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn two_identical_runs_agree() {
         let tmp = tempfile::tempdir().unwrap();
         let data = tmp.path().join("data");
@@ -1040,13 +1140,12 @@ mod tests {
         run(&tiny(2), &data, &tmp.path().join("b"), false).unwrap();
         let a = read_checkpoint(&tmp.path().join("a/checkpoint.json")).unwrap();
         let b = read_checkpoint(&tmp.path().join("b/checkpoint.json")).unwrap();
-        let d: f32 = a
-            .learner
+        let d: f32 = daml_state(&a)
             .theta
             .values
             .iter()
             .flatten()
-            .zip(b.learner.theta.values.iter().flatten())
+            .zip(daml_state(&b).theta.values.iter().flatten())
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f32::max);
         assert_eq!(d, 0.0, "max diff {d}");
@@ -1067,8 +1166,7 @@ mod tests {
         assert!(iteration > 1 && iteration <= 50);
         let ckpt = read_checkpoint(&out.join("checkpoint.json")).unwrap();
         assert_eq!(ckpt.iteration, iteration - 1);
-        assert!(ckpt
-            .learner
+        assert!(daml_state(&ckpt)
             .theta
             .values
             .iter()

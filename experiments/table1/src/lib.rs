@@ -15,8 +15,10 @@
 //!    a finished cell with the same fingerprint is reused, so a killed `table1` run
 //!    continues where it stopped.
 //!
-//! Rows whose learner is not implemented yet (DA-LSTM, contextual) are listed in the table
-//! as such, with the paper's number beside them and no measured value.
+//! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`,
+//! or [`run_with`] with a user's own learners registered in it). Rows whose learner is not
+//! registered (today DA-LSTM and contextual) are listed in the table as not implemented, with
+//! the paper's number beside them and no measured value.
 //!
 //! Config resolution: each cell's `data`, `train` and `eval` tables are the preset's base
 //! tables, deep-merged with the scene's `[scene.<name>.*]` overrides and then the row's
@@ -34,7 +36,8 @@ use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
-    evaluate, train, Condition, ConditionSummary, CpuBackend, EvalConfig, EvalSummary, TrainConfig,
+    build_learner, builtin_learners, evaluate, read_run_config, train, Condition, ConditionSummary,
+    CpuBackend, EvalConfig, EvalSummary, LearnerConstructor, TrainConfig,
 };
 use daml_render::Resolution;
 use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig};
@@ -116,7 +119,8 @@ pub struct RowConfig {
     pub key: String,
     /// Label printed in the table.
     pub label: String,
-    /// Learner name (`daml`; `da-lstm` and `contextual` are not implemented yet).
+    /// Learner name in the learner registry (`daml`, or a user's own; `da-lstm` and
+    /// `contextual` are not implemented yet).
     pub learner: String,
     /// Adaptation loss of the DAML rows (any registered loss).
     #[serde(default)]
@@ -168,7 +172,7 @@ pub struct CellPlan {
     pub scene: String,
     /// The row.
     pub row: RowConfig,
-    /// Whether the row's learner exists.
+    /// Whether the row's learner is registered.
     pub implemented: bool,
     /// Dataset.
     pub data: DataConfig,
@@ -226,7 +230,8 @@ impl Table1Config {
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// Parses and checks a preset; `origin` names it in errors.
+    /// Parses and checks a preset (against the built-in learners); `origin` names it in
+    /// errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
         let c: Table1Config =
             toml::from_str(text).with_context(|| format!("{origin}: invalid table1 config"))?;
@@ -262,8 +267,23 @@ impl Table1Config {
         self
     }
 
-    /// Resolves every cell's settings (errors name the preset and the section).
+    /// Keeps only the rows of learner `learner` (`paper_repro table1 --learner`).
+    pub fn only_learner(mut self, learner: &str) -> Result<Self> {
+        self.rows.retain(|r| r.learner == learner);
+        if self.rows.is_empty() {
+            bail!("preset {} has no row with learner '{learner}'", self.preset);
+        }
+        Ok(self)
+    }
+
+    /// Resolves every cell's settings, with the built-in learners as the implemented ones
+    /// (errors name the preset and the section).
     pub fn plan(&self, origin: &str) -> Result<Vec<CellPlan>> {
+        self.plan_with(origin, &builtin_learners::<CpuBackend>().names())
+    }
+
+    /// Resolves every cell's settings; rows whose learner is in `learners` are implemented.
+    pub fn plan_with(&self, origin: &str, learners: &[&str]) -> Result<Vec<CellPlan>> {
         if self.scenes.is_empty() || self.rows.is_empty() {
             bail!("{origin}: scenes and rows must not be empty");
         }
@@ -312,7 +332,7 @@ impl Table1Config {
                     daml.insert("loss".into(), loss.into());
                     row_t.insert("daml".into(), daml.into());
                 }
-                let implemented = row.learner == "daml";
+                let implemented = learners.contains(&row.learner.as_str());
                 let train: TrainConfig = resolve(&[&self.train, &o.train, &row_t], "train", origin)
                     .with_context(|| format!("scene {scene}, row {}", row.key))?;
                 if implemented {
@@ -536,6 +556,24 @@ fn data_dir(out: &Path, scene: &str, data: &DataConfig) -> Result<PathBuf> {
     Ok(out.join("data").join(format!("{scene}-{h}")))
 }
 
+/// Where a cell's result is cached.
+fn out_cell_path(out: &Path, name: &str) -> PathBuf {
+    out.join("cells").join(format!("{name}.json"))
+}
+
+/// The cached result of a cell, when one with the plan's fingerprint exists.
+fn cached_cell<B: PatchBackend>(
+    cell_path: &Path,
+    plan: &CellPlan,
+    device: &B::Device,
+) -> Result<Option<CellResult>> {
+    let fp = fingerprint(plan, &B::name(device))?;
+    Ok(std::fs::read(cell_path)
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<CellResult>(&bytes).ok())
+        .filter(|c| c.fingerprint == fp))
+}
+
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     daml_data::hash::write_atomic(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
@@ -607,19 +645,47 @@ pub fn run_on<B: PatchBackend>(config: &Table1Config, options: &RunOptions) -> R
     run_with_losses(config, options, &daml_losses::builtin_losses::<B>())
 }
 
-/// Runs (or completes) the table, building DAML's adaptation losses from `losses` (the
-/// built-in registry plus a user's own; see CONTRIBUTING.md); the backend is the
-/// registry's, on its default device.
+/// Runs (or completes) the table with the built-in learners, building DAML's adaptation
+/// losses from `losses` (the built-in registry plus a user's own; see CONTRIBUTING.md); the
+/// backend is the registry's, on its default device.
 pub fn run_with_losses<B: PatchBackend>(
     config: &Table1Config,
     options: &RunOptions,
     losses: &Registry<LossConstructor<B>>,
 ) -> Result<Table1> {
-    let plans = config.plan(&format!("preset {}", config.preset))?;
-    for p in plans.iter().filter(|p| p.implemented) {
-        losses
-            .get(&p.train.daml.loss.name)
-            .with_context(|| format!("row {}", p.row.key))?;
+    run_with(config, options, &builtin_learners::<B>(), losses)
+}
+
+/// Runs (or completes) the table with the learners of `learners` (the built-in registry
+/// plus a user's own; a row whose learner is not registered is listed as not implemented)
+/// and the adaptation losses of `losses`; the backend is the registries', on its default
+/// device. A cell's learner is built from its options (fitted to the cell's dataset) before
+/// its meta-training starts, so a bad option or an unknown loss stops the table there, with
+/// the cell named; before anything runs, the learner of every finished cell that would be
+/// reused is rebuilt from its run's resolved config, so a table is never completed from
+/// cells whose learner or loss is not registered.
+pub fn run_with<B: PatchBackend>(
+    config: &Table1Config,
+    options: &RunOptions,
+    learners: &Registry<LearnerConstructor<B>>,
+    losses: &Registry<LossConstructor<B>>,
+) -> Result<Table1> {
+    let plans = config.plan_with(&format!("preset {}", config.preset), &learners.names())?;
+    let device = B::Device::default();
+    for plan in plans.iter().filter(|p| p.implemented) {
+        let name = format!("{}__{}", plan.scene, plan.row.key);
+        if cached_cell::<B>(out_cell_path(&options.out, &name).as_path(), plan, &device)?.is_some()
+        {
+            let run_dir = options.out.join("runs").join(&name);
+            let resolved = read_run_config(&run_dir)
+                .with_context(|| format!("finished cell {name}: reading its run config"))?;
+            build_learner(&resolved, None, learners, losses, &device).with_context(|| {
+                format!(
+                    "finished cell {name} (learner '{}'): its learner cannot be rebuilt",
+                    plan.row.learner
+                )
+            })?;
+        }
     }
     let out = &options.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -629,7 +695,6 @@ pub fn run_with_losses<B: PatchBackend>(
             .context("serialising the config")?
             .as_bytes(),
     )?;
-    let device = B::Device::default();
     let mut table = Table1 {
         preset: config.preset.clone(),
         seed: config.seed,
@@ -644,7 +709,7 @@ pub fn run_with_losses<B: PatchBackend>(
     for (i, plan) in plans.iter().enumerate() {
         let name = format!("{}__{}", plan.scene, plan.row.key);
         let fp = fingerprint(plan, &B::name(&device))?;
-        let cell_path = out.join("cells").join(format!("{name}.json"));
+        let cell_path = out_cell_path(out, &name);
         let paper = paper_number(&plan.row.key, &plan.scene);
         eprintln!(
             "[{}/{}] {} / {}",
@@ -670,20 +735,16 @@ pub fn run_with_losses<B: PatchBackend>(
                 fingerprint: fp,
                 eval: None,
             });
-            eprintln!("  learner '{}' is not implemented yet", plan.row.learner);
+            eprintln!("  learner '{}' is not registered", plan.row.learner);
             continue;
         }
-        if let Ok(bytes) = std::fs::read(&cell_path) {
-            if let Ok(c) = serde_json::from_slice::<CellResult>(&bytes) {
-                if c.fingerprint == fp {
-                    eprintln!(
-                        "  finished earlier: {:.1}%",
-                        c.success_percent.unwrap_or(f64::NAN)
-                    );
-                    table.cells.push(c);
-                    continue;
-                }
-            }
+        if let Some(c) = cached_cell::<B>(&cell_path, plan, &device)? {
+            eprintln!(
+                "  finished earlier: {:.1}%",
+                c.success_percent.unwrap_or(f64::NAN)
+            );
+            table.cells.push(c);
+            continue;
         }
         let clock = Instant::now();
         let data = ensure_dataset(out, &plan.scene, &plan.data, options.progress)?;
@@ -697,6 +758,7 @@ pub fn run_with_losses<B: PatchBackend>(
                 resume: true,
                 progress: options.progress,
             },
+            learners,
             losses,
             &device,
         )
@@ -715,6 +777,7 @@ pub fn run_with_losses<B: PatchBackend>(
             &plan.eval,
             None,
             options.progress,
+            learners,
             losses,
             &device,
         )
