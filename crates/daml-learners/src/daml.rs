@@ -838,6 +838,10 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
 }
 
 /// A policy adapted by DAML to one task: `phi` plus the architecture.
+///
+/// It is feedforward, so [`AdaptedPolicy::reset`] keeps the default no-op: the counter that
+/// seeds test-time sampling of a mixture head runs on across trials, as it did when the
+/// README's numbers were measured (resetting it would change them).
 pub struct AdaptedDaml<B: Backend, P> {
     policy: P,
     phi: ParamSet<B>,
