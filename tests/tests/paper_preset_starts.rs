@@ -7,8 +7,8 @@ use std::sync::Arc;
 
 use daml_core::MetaLearner;
 use daml_data::{Dataset, DatasetOptions, MetaBatchSampler, Split};
-use daml_learners::Daml;
-use daml_pipeline::{fit_policy_to_dataset, CpuBackend};
+use daml_learners::{fit_policy, Daml};
+use daml_pipeline::{dataset_shapes, CpuBackend};
 use table1::{ensure_dataset, Table1Config};
 
 #[test]
@@ -29,7 +29,8 @@ fn every_paper_cell_gets_its_data_and_takes_a_step() {
         let dir = ensure_dataset(out.path(), &plan.scene, &data, false).unwrap();
         let dataset = Arc::new(Dataset::open(&dir, &DatasetOptions::default()).unwrap());
         let mut train = plan.train.clone();
-        fit_policy_to_dataset(&mut train.daml.policy, &dataset)
+        let shapes = dataset_shapes(&dataset).unwrap();
+        fit_policy(&mut train.daml.policy, &shapes)
             .unwrap_or_else(|e| panic!("{} / {}: {e}", plan.scene, plan.row.key));
         train.sampler.tasks_per_batch = 1;
         train.sampler.frames = 2;

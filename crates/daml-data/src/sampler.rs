@@ -484,6 +484,9 @@ pub fn sample_keyframe_indices(
             sample_frame_indices(len, t, rng)
         }
     };
+    if weight <= 0.0 {
+        return uniform(rng);
+    }
     let change: Vec<f64> = (0..len)
         .map(|s| {
             if s == 0 {
@@ -504,7 +507,7 @@ pub fn sample_keyframe_indices(
     let amount = t.saturating_sub(start);
     let pool = len.saturating_sub(start);
     let mean = change[start.min(len)..].iter().sum::<f64>() / pool.max(1) as f64;
-    if weight <= 0.0 || pool < amount || amount == 0 || mean.is_nan() || mean <= 0.0 {
+    if pool < amount || amount == 0 || mean.is_nan() || mean <= 0.0 {
         return uniform(rng);
     }
     let drawn = rand::seq::index::sample_weighted(
@@ -698,20 +701,14 @@ impl MetaBatchSampler {
         rng: &mut ChaCha8Rng,
         colour: Option<[f32; 3]>,
     ) -> Result<RobotDemo> {
-        let idx = if self.config.keyframe_weight > 0.0 {
-            sample_keyframe_indices(
-                &demo.actions,
-                demo.header.action_dim,
-                self.config.frames,
-                self.config.keyframe_weight,
-                self.config.include_first_step,
-                rng,
-            )
-        } else if self.config.include_first_step {
-            sample_frame_indices_from_start(demo.len(), self.config.frames, rng)
-        } else {
-            sample_frame_indices(demo.len(), self.config.frames, rng)
-        };
+        let idx = sample_keyframe_indices(
+            &demo.actions,
+            demo.header.action_dim,
+            self.config.frames,
+            self.config.keyframe_weight,
+            self.config.include_first_step,
+            rng,
+        );
         let Demo::Robot(mut r) = demo.select(&idx) else {
             return Err(DataError::Dataset {
                 path: self.dataset.root.clone(),

@@ -34,9 +34,9 @@ pub use eval::{
     evaluate, mirrored_task, Condition, ConditionSummary, EpisodeResult, EvalConfig, EvalSummary,
 };
 pub use train::{
-    build_learner, dataset_shapes, export_safetensors, fit_policy_to_dataset, load_learner,
-    read_checkpoint, read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord,
-    ModelSelection, TrainConfig, TrainReport,
+    build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint,
+    read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord, ModelSelection,
+    TrainConfig, TrainReport,
 };
 
 /// The learner registry's types, re-exported: [`train`] and [`evaluate`] take a

@@ -23,7 +23,7 @@ use daml_data::{
 };
 use daml_learners::{DamlConfig, LearnerConstructor, LearnerSpec};
 use daml_losses::LossConstructor;
-use daml_nn::{PatchBackend, PolicyConfig};
+use daml_nn::PatchBackend;
 use serde::{Deserialize, Serialize};
 
 use crate::io::{progress_bar, read_json, write_json};
@@ -168,12 +168,6 @@ pub fn dataset_shapes(dataset: &Dataset) -> Result<DataShapes> {
         final_pose_dim: h.final_pose.len(),
         contact_pose: h.contact_pose.is_some(),
     })
-}
-
-/// Sets the policy's input and output sizes from the dataset's robot demos.
-pub fn fit_policy_to_dataset(policy: &mut PolicyConfig, dataset: &Dataset) -> Result<()> {
-    daml_learners::fit_policy(policy, &dataset_shapes(dataset)?)?;
-    Ok(())
 }
 
 /// Builds the learner `config.learner` from `learners` with its options (see
