@@ -15,7 +15,7 @@
 //! the robot frames show the arm on a straight path to the target, the copycat cue),
 //! `mixture` (0|1: a 20-mode mixture action head; the losses printed are then its NLL),
 //! `convs` (`cpu`: the cpu preset's three 3x3 layers with strides 2, 2, 1; `s211`: strides
-//! 2, 1, 1), `placing` (0|1:
+//! 2, 1, 1; `s122`: strides 1, 2, 2), `placing` (0|1:
 //! the placing analog, three static squares and a small item carried onto the target; see
 //! `Problem::placing`; identification chance is then 50 % against the swapped task), `null`
 //! (0|1: `PolicyConfig::soft_argmax_null`).
@@ -56,6 +56,7 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                     o.strides = match v {
                         "cpu" => Some([2, 2, 1]),
                         "s211" => Some([2, 1, 1]),
+                        "s122" => Some([1, 2, 2]),
                         _ => return Err(bad(k, v)),
                     }
                 }

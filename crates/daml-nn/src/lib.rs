@@ -8,6 +8,7 @@
 
 pub mod colour_filters;
 mod config;
+pub mod frame_stats;
 pub mod ops;
 pub mod patches;
 mod policy;
@@ -16,6 +17,7 @@ pub mod weights;
 pub use config::{
     ActionHeadConfig, AuxPose, ConvLayerConfig, FirstConvInit, PolicyConfig, RegressionLoss,
 };
+pub use frame_stats::{FrameSpec, FrameStatsBackend};
 pub use patches::{col2im_reference, im2col_reference, PatchBackend, PatchSpec};
 pub use policy::{most_probable_sample, ConvPolicy};
 

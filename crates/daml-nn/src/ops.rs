@@ -7,6 +7,7 @@
 
 use burn_tensor::{activation, backend::Backend, ops::PadMode, Tensor};
 
+use crate::frame_stats::{frame_center, frame_expand, frame_sum, FrameSpec, FrameStatsBackend};
 use crate::patches::{im2col, PatchBackend, PatchSpec};
 
 /// 2-D convolution of every frame, by im2col from strided slices and a batched matmul.
@@ -56,16 +57,47 @@ pub fn conv2d_frames<B: PatchBackend>(
 /// Layer normalisation of each frame over `(C, H, W)`, optionally with a per-channel
 /// scale `gamma` and shift `beta` (`[1, C]`).
 ///
+/// Built from the fused per-frame ops of [`crate::frame_stats`] (centring, group sums and
+/// their expansion, all linear with exact adjoints) and full-size elementwise products;
+/// equal to [`layer_norm_frames_reference`] up to rounding.
+///
 /// * `x`: `[N, C, T, H, W]` -> same shape.
-pub fn layer_norm_frames<B: Backend>(
+pub fn layer_norm_frames<B: FrameStatsBackend>(
     x: Tensor<B, 5>,
     affine: Option<(Tensor<B, 2>, Tensor<B, 2>)>,
 ) -> Tensor<B, 5> {
-    let [_, c, ..] = x.dims();
+    let spec = FrameSpec::of(&x);
+    let centred = frame_center(x);
+    // A product with 1/M, not a division by M: burn's `div_scalar` backward rounds the
+    // divisor's reciprocal to f32.
+    let var =
+        frame_sum(centred.clone() * centred.clone()).mul_scalar(1.0 / spec.group_len() as f64);
+    let y = centred * frame_expand(var.add_scalar(LAYER_NORM_EPSILON).powf_scalar(-0.5), spec);
+    with_affine(y, affine)
+}
+
+/// [`layer_norm_frames`] from burn's reductions and broadcasting ops: the reference the
+/// fused version is tested against.
+pub fn layer_norm_frames_reference<B: Backend>(
+    x: Tensor<B, 5>,
+    affine: Option<(Tensor<B, 2>, Tensor<B, 2>)>,
+) -> Tensor<B, 5> {
     let mean = x.clone().mean_dims(&[1, 3, 4]);
     let centred = x - mean;
     let var = centred.clone().powi_scalar(2).mean_dims(&[1, 3, 4]);
-    let y = centred / var.add_scalar(1e-5).sqrt();
+    let y = centred / var.add_scalar(LAYER_NORM_EPSILON).sqrt();
+    with_affine(y, affine)
+}
+
+/// Added to the variance before its square root.
+const LAYER_NORM_EPSILON: f64 = 1e-5;
+
+/// `y * gamma + beta` per channel, or `y`.
+fn with_affine<B: Backend>(
+    y: Tensor<B, 5>,
+    affine: Option<(Tensor<B, 2>, Tensor<B, 2>)>,
+) -> Tensor<B, 5> {
+    let [_, c, ..] = y.dims();
     match affine {
         Some((gamma, beta)) => y * gamma.reshape([1, c, 1, 1, 1]) + beta.reshape([1, c, 1, 1, 1]),
         None => y,

@@ -90,35 +90,33 @@ impl PatchSpec {
 
     /// Calls `f(frame_index, col_index)` for every pair of input and column positions
     /// that the im2col copies between (padding positions are skipped).
-    fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
-        let (ho, wo, k, s, p) = (
-            self.ho(),
-            self.wo(),
-            self.kernel,
-            self.stride,
-            self.pad as isize,
-        );
+    /// Calls `f(src, dst, len)` for every run of `len` output columns `dst..dst + len`
+    /// that read frame pixels `src, src + stride, ..` (one kernel tap, one output row,
+    /// the columns whose pixel lies inside the frame), in a fixed order.
+    fn for_each_run(&self, mut f: impl FnMut(usize, usize, usize)) {
+        let (ho, wo, k, s, p) = (self.ho(), self.wo(), self.kernel, self.stride, self.pad);
         let l = self.t * ho * wo;
         for n in 0..self.n {
             for c in 0..self.c {
                 for ki in 0..k {
                     for kj in 0..k {
+                        // Output columns x with 0 <= x * s + kj - p < w.
+                        let x0 = p.saturating_sub(kj).div_ceil(s);
+                        let x1 = ((self.w + p).saturating_sub(kj)).div_ceil(s).min(wo);
+                        if x0 >= x1 {
+                            continue;
+                        }
                         let row = (n * self.c * k * k + (c * k + ki) * k + kj) * l;
                         for t in 0..self.t {
                             let frame = ((n * self.c + c) * self.t + t) * self.h * self.w;
                             for y in 0..ho {
-                                let iy = (y * s + ki) as isize - p;
-                                if iy < 0 || iy >= self.h as isize {
+                                let iy = y * s + ki;
+                                if iy < p || iy - p >= self.h {
                                     continue;
                                 }
-                                let col = row + (t * ho + y) * wo;
-                                let src = frame + iy as usize * self.w;
-                                for x in 0..wo {
-                                    let ix = (x * s + kj) as isize - p;
-                                    if ix >= 0 && ix < self.w as isize {
-                                        f(src + ix as usize, col + x);
-                                    }
-                                }
+                                let col = row + (t * ho + y) * wo + x0;
+                                let src = frame + (iy - p) * self.w + x0 * s + kj - p;
+                                f(src, col, x1 - x0);
                             }
                         }
                     }
@@ -128,11 +126,9 @@ impl PatchSpec {
     }
 }
 
-/// A backend with the im2col op pair.
-///
-/// The default bodies are the tensor-op fallback ([`im2col_reference`],
-/// [`col2im_reference`]); `NdArray` and `Autodiff<B>` override them.
-pub trait PatchBackend: Backend {
+/// Backends with the policy's fused ops: im2col and col2im here, and the per-frame
+/// statistics of [`crate::frame_stats`] that its layer norm uses.
+pub trait PatchBackend: crate::frame_stats::FrameStatsBackend {
     /// `frames [N, C, T, H, W] -> cols [N, C*k*k, T*Ho*Wo]`.
     fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
         im2col_reference::<Self>(float(frames), spec)
@@ -255,13 +251,30 @@ fn transfer<E: Copy + Default + std::ops::AddAssign>(
     spec: &PatchSpec,
     forward: bool,
 ) -> Vec<E> {
+    let s = spec.stride;
     if forward {
         let mut out = vec![E::default(); spec.cols_shape().iter().product()];
-        spec.for_each_pair(|i, c| out[c] = input[i]);
+        spec.for_each_run(|src, dst, len| {
+            let dst = &mut out[dst..dst + len];
+            if s == 1 {
+                dst.copy_from_slice(&input[src..src + len]);
+            } else {
+                let src = &input[src..src + s * (len - 1) + 1];
+                for (d, v) in dst.iter_mut().zip(src.iter().step_by(s)) {
+                    *d = *v;
+                }
+            }
+        });
         out
     } else {
         let mut out = vec![E::default(); spec.frames_shape().iter().product()];
-        spec.for_each_pair(|i, c| out[i] += input[c]);
+        spec.for_each_run(|src, dst, len| {
+            let cols = &input[dst..dst + len];
+            let frame = &mut out[src..src + s * (len - 1) + 1];
+            for (d, v) in frame.iter_mut().step_by(s).zip(cols) {
+                *d += *v;
+            }
+        });
         out
     }
 }
