@@ -6,14 +6,21 @@
 //! meta-gradient is exact second order: the inner step runs on `Autodiff<Autodiff<B>>`
 //! whose gradients are themselves tracked on `Autodiff<B>`.
 //!
+//! The baselines of Table 1 ([`baselines`]: `contextual` and `da-lstm`) share DAML's conv
+//! layers and heads as burn modules, trained by behavioural cloning with burn's Adam.
+//!
 //! Tasks of a meta-batch are batched: the adapted parameters carry one row per task
 //! (see [`daml_core::ParamSet`]), so a meta-batch is one forward pass per level.
 
 mod adam;
+pub mod baselines;
 mod daml;
 mod registry;
 
 pub use adam::{Adam, AdamConfig, AdamState};
+pub use baselines::contextual::{build_contextual, ContextualConfig};
+pub use baselines::da_lstm::{build_da_lstm, DaLstmConfig};
+pub use baselines::learner::{BaselineAdamConfig, BaselineState};
 pub use daml::{AdaptedDaml, Daml, DamlConfig, DamlState, LossSelection, MetaGradients};
 pub use registry::{
     build_daml, builtin_learners, fit_policy, policy_shapes, register_builtin, LearnerConstructor,

@@ -15,7 +15,7 @@ use daml_losses::LossConstructor;
 use daml_nn::{PatchBackend, PolicyConfig};
 use serde::de::DeserializeOwned;
 
-use crate::{Daml, DamlConfig, LearnerError};
+use crate::{build_contextual, build_da_lstm, Daml, DamlConfig, LearnerError};
 
 /// What a learner's constructor gets.
 pub struct LearnerSpec<'a, B: burn_tensor::backend::Backend> {
@@ -48,7 +48,7 @@ impl<B: burn_tensor::backend::Backend> LearnerSpec<'_, B> {
 pub type LearnerConstructor<B> =
     fn(&LearnerSpec<'_, B>) -> Result<Box<dyn MetaLearner>, LearnerError>;
 
-/// The built-in learners: `daml`.
+/// The built-in learners: `daml`, `contextual` and `da-lstm`.
 pub fn builtin_learners<B: PatchBackend>() -> Registry<LearnerConstructor<B>> {
     let mut r = Registry::new("learner");
     register_builtin(&mut r);
@@ -61,6 +61,18 @@ pub fn register_builtin<B: PatchBackend>(r: &mut Registry<LearnerConstructor<B>>
         "daml",
         "domain-adaptive meta-learning: MAML with a learned adaptation loss on the human video, exact second order",
         build_daml::<B>,
+    )
+    .expect("built-in learner names are distinct");
+    r.register(
+        "contextual",
+        "Table 1 baseline: feedforward on the robot observation and the human demo's final image (3 x 100 FC)",
+        build_contextual::<B>,
+    )
+    .expect("built-in learner names are distinct");
+    r.register(
+        "da-lstm",
+        "Table 1 baseline: an LSTM (512 units) reads the human video, then acts from the robot observation",
+        build_da_lstm::<B>,
     )
     .expect("built-in learner names are distinct");
 }

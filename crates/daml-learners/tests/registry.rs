@@ -53,11 +53,14 @@ fn build(
 #[test]
 fn unknown_learners_and_bad_options_are_named() {
     let e = builtin_learners::<B>()
-        .get("da-lstm")
+        .get("no-such-learner")
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("da-lstm") && e.contains("daml"), "{e}");
+    assert!(
+        e.contains("no-such-learner") && e.contains("daml") && e.contains("da-lstm"),
+        "{e}"
+    );
     let e = build(&serde_json::json!({"inner_stepz": 2}), Some(&shapes()))
         .err()
         .unwrap()

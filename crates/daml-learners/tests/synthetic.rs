@@ -6,57 +6,14 @@
 mod support;
 
 use burn_ndarray::NdArray;
-use daml_core::{Frames, MetaBatch, MetaLearner, TaskDemos};
+use daml_core::MetaLearner;
 use daml_learners::{AdamConfig, Daml, DamlConfig, LossSelection};
 use daml_nn::{ConvLayerConfig, PolicyConfig};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use support::goal::{batch, SIZE};
 
 type B = NdArray<f32>;
-
-const SIZE: usize = 8;
-const T: usize = 10;
-
-fn pixel(v: f32) -> usize {
-    (((v + 1.0) / 2.0 * (SIZE - 1) as f32).round() as usize).min(SIZE - 1)
-}
-
-fn task(rng: &mut ChaCha8Rng, id: usize) -> TaskDemos {
-    let goal = [
-        rng.random_range(-0.8f32..0.8),
-        rng.random_range(-0.8f32..0.8),
-    ];
-    let start = [
-        rng.random_range(-1.0f32..1.0),
-        rng.random_range(-1.0f32..1.0),
-    ];
-    let mut frames = Frames::zeros(T, 3, SIZE, SIZE);
-    for t in 0..T {
-        let a = t as f32 / (T - 1) as f32;
-        let (x, y) = (
-            pixel(start[0] + a * (goal[0] - start[0])),
-            pixel(start[1] + a * (goal[1] - start[1])),
-        );
-        for c in 0..3 {
-            frames.data[((t * 3 + c) * SIZE + y) * SIZE + x] = 1.0;
-        }
-    }
-    let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
-    let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
-    support::synthetic_task(
-        format!("goal-{id}"),
-        frames,
-        Frames::zeros(T, 3, SIZE, SIZE),
-        states,
-        actions,
-    )
-}
-
-fn batch(rng: &mut ChaCha8Rng, n: usize) -> MetaBatch {
-    MetaBatch {
-        tasks: (0..n).map(|i| task(rng, i)).collect(),
-    }
-}
 
 fn config(freeze_loss: bool) -> DamlConfig {
     DamlConfig {

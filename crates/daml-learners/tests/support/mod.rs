@@ -2,6 +2,7 @@
 
 #![allow(dead_code)]
 
+pub mod goal;
 pub mod which_object;
 
 use daml_core::{DemoMeta, Frames, HumanDemo, RobotDemo, Sequence, TaskDemos, TaskInfo};
