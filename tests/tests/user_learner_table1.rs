@@ -225,6 +225,7 @@ fn config() -> Table1Config {
         label: "mean action".into(),
         learner: "mean-action".into(),
         loss: None,
+        policy_from_daml: false,
     }];
     c
 }

@@ -15,10 +15,16 @@
 //!    a finished cell with the same fingerprint is reused, so a killed `table1` run
 //!    continues where it stopped.
 //!
-//! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`,
-//! or [`run_with`] with a user's own learners registered in it). Rows whose learner is not
-//! registered (today DA-LSTM and contextual) are listed in the table as not implemented, with
-//! the paper's number beside them and no measured value.
+//! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`:
+//! `daml`, `contextual`, `da-lstm`; or [`run_with`] with a user's own learners registered in
+//! it). Rows whose learner is not registered are listed in the table as not implemented, with
+//! the paper's number beside them and no measured value. Every row is evaluated with the same
+//! controls (unadapted, shuffled, oracle) when the eval settings ask for them.
+//!
+//! The baselines share DAML's architecture: a row with `policy_from_daml = true` gets the
+//! cell's resolved `train.daml.policy` table as its `learner_options.<learner>.policy` (under any
+//! `[train.learner_options.<learner>]` table of the preset, which may change single fields
+//! and sets the learner's own options: `hidden` of `contextual`, `lstm_hidden` of `da-lstm`).
 //!
 //! Config resolution: each cell's `data`, `train` and `eval` tables are the preset's base
 //! tables, deep-merged with the scene's `[scene.<name>.*]` overrides and then the row's
@@ -119,12 +125,18 @@ pub struct RowConfig {
     pub key: String,
     /// Label printed in the table.
     pub label: String,
-    /// Learner name in the learner registry (`daml`, or a user's own; `da-lstm` and
-    /// `contextual` are not implemented yet).
+    /// Learner name in the learner registry (`daml`, `contextual`, `da-lstm`, or a user's
+    /// own).
     pub learner: String,
     /// Adaptation loss of the DAML rows (any registered loss).
     #[serde(default)]
     pub loss: Option<String>,
+    /// Give the row's learner the cell's resolved `train.daml.policy` table as its
+    /// `learner_options.<learner>.policy` (default false; set for the baselines, which share
+    /// DAML's conv stack, soft-argmax and heads). Left out of the serialised row when false,
+    /// so the fingerprints of cells made before the option existed stay valid.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub policy_from_daml: bool,
 }
 
 /// Per-scene overrides, deep-merged into the base tables.
@@ -191,6 +203,31 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
             }
         }
     }
+}
+
+/// For a row with `policy_from_daml` whose learner is not DAML: `learner_options.<learner>.policy` set to the
+/// cell's resolved `daml.policy` table (the preset's base and scene overrides), so that a
+/// baseline shares DAML's conv stack, soft-argmax, heads and sizes, scene by scene. It is
+/// merged *under* the preset's own tables, so a preset's `[train.learner_options.<learner>.policy]`
+/// still overrides single fields. Empty for DAML rows and when no `daml.policy` is given.
+fn shared_policy(learner: &str, train: &[&toml::Table]) -> toml::Table {
+    let mut merged = toml::Table::new();
+    for t in train {
+        merge(&mut merged, t);
+    }
+    let policy = merged
+        .get("daml")
+        .and_then(|d| d.get("policy"))
+        .and_then(|p| p.as_table());
+    let mut shared = toml::Table::new();
+    if let (false, Some(policy)) = (learner == "daml", policy) {
+        let mut options = toml::Table::new();
+        options.insert("policy".into(), policy.clone().into());
+        let mut by_name = toml::Table::new();
+        by_name.insert(learner.into(), options.into());
+        shared.insert("learner_options".into(), by_name.into());
+    }
+    shared
 }
 
 fn resolve<T: serde::de::DeserializeOwned>(
@@ -263,6 +300,7 @@ impl Table1Config {
             label: format!("DAML, {loss} loss"),
             learner: "daml".into(),
             loss: Some(loss.into()),
+            policy_from_daml: false,
         });
         self
     }
@@ -333,8 +371,18 @@ impl Table1Config {
                     row_t.insert("daml".into(), daml.into());
                 }
                 let implemented = learners.contains(&row.learner.as_str());
-                let train: TrainConfig = resolve(&[&self.train, &o.train, &row_t], "train", origin)
-                    .with_context(|| format!("scene {scene}, row {}", row.key))?;
+                let shared = if row.policy_from_daml {
+                    shared_policy(&row.learner, &[&self.train, &o.train])
+                } else {
+                    toml::Table::new()
+                };
+                let mut train: TrainConfig =
+                    resolve(&[&shared, &self.train, &o.train, &row_t], "train", origin)
+                        .with_context(|| format!("scene {scene}, row {}", row.key))?;
+                // Only the row's own learner reads its entry: the others' are left out, so a
+                // DAML cell's config (and its cache fingerprint) does not change when a
+                // preset configures the baselines.
+                train.learner_options.retain(|name, _| *name == row.learner);
                 if implemented {
                     train
                         .validate()
@@ -871,6 +919,63 @@ mod tests {
     }
 
     #[test]
+    fn baseline_rows_share_the_scenes_daml_policy() {
+        for preset in ["smoke", "cpu", "paper"] {
+            let c = Table1Config::preset(preset).unwrap();
+            let plans = c.plan(preset).unwrap();
+            for scene in &c.scenes {
+                let cell = |key: &str| {
+                    plans
+                        .iter()
+                        .find(|p| &p.scene == scene && p.row.key == key)
+                        .unwrap()
+                };
+                let daml = &cell("daml-temporal").train.daml.policy;
+                for key in ["contextual", "da-lstm"] {
+                    let plan = cell(key);
+                    assert!(plan.implemented, "{preset} {scene} {key}");
+                    assert_eq!(plan.train.learner, key);
+                    let options = &plan.train.learner_options[key];
+                    let policy: daml_nn::PolicyConfig =
+                        serde_json::from_value(options["policy"].clone()).unwrap();
+                    assert_eq!(&policy, daml, "{preset} {scene} {key}");
+                }
+            }
+        }
+        // The scene overrides reach the baselines, and a preset's own policy fields win.
+        let text = include_str!("../presets/cpu.toml").replace(
+            "[train.learner_options.da-lstm]",
+            "[train.learner_options.da-lstm.policy]\nsoft_argmax_scale = 2.0\n\n[train.learner_options.da-lstm]",
+        );
+        let plans = Table1Config::parse(&text, "t.toml")
+            .unwrap()
+            .plan("t")
+            .unwrap();
+        let lstm = |scene: &str| {
+            let p = plans
+                .iter()
+                .find(|p| p.scene == scene && p.row.key == "da-lstm")
+                .unwrap();
+            p.train.learner_options["da-lstm"].clone()
+        };
+        assert_eq!(
+            lstm("placing")["policy"]["aux_poses"],
+            serde_json::json!(["final"])
+        );
+        assert_eq!(
+            lstm("pushing")["policy"]["aux_poses"],
+            serde_json::json!(["contact"])
+        );
+        assert_eq!(lstm("pushing")["policy"]["soft_argmax_scale"], 2.0);
+        assert_eq!(lstm("pushing")["lstm_hidden"], 512);
+        // DAML rows are untouched (their cells' fingerprints stay valid).
+        assert!(plans
+            .iter()
+            .filter(|p| p.row.learner == "daml")
+            .all(|p| p.train.learner_options.is_empty()));
+    }
+
+    #[test]
     fn the_quick_cell_is_the_cpu_pushing_temporal_cell() {
         let cell = |preset: &str| {
             Table1Config::preset(preset)
@@ -902,7 +1007,7 @@ mod tests {
         let plans = swapped.plan("swapped").unwrap();
         assert!(plans
             .iter()
-            .filter(|p| p.implemented)
+            .filter(|p| p.implemented && p.row.learner == "daml")
             .all(|p| p.train.daml.loss.name == "bc" && p.row.key == "daml-bc"));
     }
 
