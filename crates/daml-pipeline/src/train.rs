@@ -1172,9 +1172,9 @@ mod tests {
     fn bad_settings_are_refused_before_training() {
         let tmp = tempfile::tempdir().unwrap();
         let mut c = tiny(1);
-        c.learner = "da-lstm".into();
+        c.learner = "no-such-learner".into();
         let e = run(&c, tmp.path(), &tmp.path().join("r"), false).unwrap_err();
-        assert!(e.to_string().contains("da-lstm"), "{e}");
+        assert!(e.to_string().contains("no-such-learner"), "{e}");
         let e = run(
             &tiny(1),
             &tmp.path().join("missing"),
