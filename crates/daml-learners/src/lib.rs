@@ -15,6 +15,7 @@
 mod adam;
 pub mod baselines;
 mod daml;
+mod observation;
 mod registry;
 
 pub use adam::{Adam, AdamConfig, AdamState};

@@ -755,40 +755,8 @@ impl<B: PatchBackend, N: BaselineNet<B>> AdaptedPolicy for AdaptedBaseline<B, N>
         state: &[f32],
     ) -> daml_core::Result<Action> {
         let c = &self.policy;
-        let (h, w) = (c.image_height, c.image_width);
-        if rgb.len() != 3 * h * w {
-            return Err(CoreError::shape("observation rgb", 3 * h * w, rgb.len()));
-        }
-        if state.len() != c.state_dim {
-            return Err(CoreError::shape(
-                "observation state",
-                c.state_dim,
-                state.len(),
-            ));
-        }
-        let depth = match (c.depth, depth) {
-            (true, Some(d)) if d.len() == h * w => Some(Tensor::<B, 5>::from_data(
-                TensorData::new(d.to_vec(), [1, 1, 1, h, w]),
-                &self.device,
-            )),
-            (true, Some(d)) => return Err(CoreError::shape("observation depth", h * w, d.len())),
-            (true, None) => {
-                return Err(CoreError::shape(
-                    "observation depth",
-                    "a depth frame",
-                    "none",
-                ))
-            }
-            (false, _) => None,
-        };
-        let obs = Observations {
-            rgb: Tensor::from_data(TensorData::new(rgb.to_vec(), [1, 1, 3, h, w]), &self.device),
-            depth,
-            state: Tensor::from_data(
-                TensorData::new(state.to_vec(), [1, 1, c.state_dim]),
-                &self.device,
-            ),
-        };
+        let obs =
+            crate::observation::one_step_observations::<B>(c, rgb, depth, state, &self.device)?;
         let out = self.net.forward(c, &self.context, &obs);
         self.calls += 1;
         let command = Policy::<B>::select_actions(
