@@ -3,7 +3,8 @@
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use daml_core::{dummy::dummy_meta_batch, MetaLearner};
+use daml_core::dummy::{dummy_meta_batch_shaped, DummyBatchShape};
+use daml_core::MetaLearner;
 use daml_learners::{Daml, DamlConfig};
 use daml_nn::PatchBackend;
 
@@ -21,18 +22,21 @@ enum BenchWhat {
     /// One full DAML meta-training step (inner step, second-order outer gradient, Adam)
     /// on the shapes of `shared/reference/daml_ref_jax.py`; prints one JSON line.
     MetaStep {
-        /// Size preset: `small` is the reference's computation.
+        /// Size preset: `small` is the reference's computation (4 tasks x 20 frames); `paper`
+        /// the DAML temporal pushing cell of Table 1's paper preset (5 conv layers of 64
+        /// filters on 90x100 images, 5 inner steps, 20-mode mixture head, gripper and
+        /// contact-pose heads; 10 tasks x 40 frames).
         #[arg(long, default_value = "small")]
         preset: String,
         /// Timed steps (after two warm-up steps).
         #[arg(long, default_value_t = 20)]
         steps: usize,
-        /// Tasks per meta-batch.
-        #[arg(long, default_value_t = 4)]
-        tasks: usize,
-        /// Frames per demo.
-        #[arg(long, default_value_t = 20)]
-        frames: usize,
+        /// Tasks per meta-batch (default: the preset's).
+        #[arg(long)]
+        tasks: Option<usize>,
+        /// Frames per demo (default: the preset's).
+        #[arg(long)]
+        frames: Option<usize>,
         /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
         #[arg(long, value_enum, default_value = "ndarray")]
         backend: BackendKind,
@@ -43,8 +47,8 @@ enum BenchWhat {
 struct MetaStep {
     preset: String,
     steps: usize,
-    tasks: usize,
-    frames: usize,
+    tasks: Option<usize>,
+    frames: Option<usize>,
     backend: BackendKind,
 }
 
@@ -75,20 +79,68 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// The learner's settings and the batch shape of a bench preset (`tasks`, `frames`: the
+/// preset's unless given).
+fn bench_setup(
+    preset: &str,
+    tasks: Option<usize>,
+    frames: Option<usize>,
+) -> Result<(DamlConfig, DummyBatchShape)> {
+    let (config, default_tasks, default_frames) = match preset {
+        "small" => (DamlConfig::default(), 4, 20),
+        "paper" => {
+            let table = table1::Table1Config::preset("paper")?;
+            let cell = table
+                .plan("preset paper")?
+                .into_iter()
+                .find(|p| p.scene == "pushing" && p.row.key == "daml-temporal")
+                .context("the paper preset has no pushing DAML temporal cell")?;
+            // The policy fitted to the data the cell trains on, as training fits it.
+            let scene = daml_sim::SceneKind::Pushing;
+            let mut daml = cell.train.daml.clone();
+            daml_learners::fit_policy(
+                &mut daml.policy,
+                &daml_core::DataShapes {
+                    scene: scene.name().into(),
+                    image_height: cell.data.height,
+                    image_width: cell.data.width,
+                    depth: false,
+                    state_dim: scene.state_dim(),
+                    action_dim: scene.action_dim(),
+                    gripper: scene.has_gripper_action(),
+                    final_pose_dim: 9,
+                    contact_pose: true,
+                },
+            )?;
+            let s = &cell.train.sampler;
+            (daml, s.tasks_per_batch, s.frames)
+        }
+        other => bail!("unknown bench preset '{other}' (available: small, paper)"),
+    };
+    let p = &config.policy;
+    let shape = DummyBatchShape {
+        tasks: tasks.unwrap_or(default_tasks),
+        frames: frames.unwrap_or(default_frames),
+        height: p.image_height,
+        width: p.image_width,
+        state_dim: p.state_dim,
+        action_dim: p.action_dim,
+        gripper: p.gripper,
+        contact_pose: p.aux_poses.contains(&daml_nn::AuxPose::Contact),
+    };
+    Ok((config, shape))
+}
+
 fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
-    let (preset, steps, tasks, frames) = (m.preset.as_str(), m.steps, m.tasks, m.frames);
-    if preset != "small" {
-        bail!("unknown bench preset '{preset}' (available: small)");
-    }
+    let (preset, steps) = (m.preset.as_str(), m.steps);
+    let (config, shape) = bench_setup(preset, m.tasks, m.frames)?;
+    let (tasks, frames) = (shape.tasks, shape.frames);
     if steps == 0 || tasks == 0 || frames == 0 {
         bail!("--steps, --tasks and --frames must be positive");
     }
-    let config = DamlConfig::default();
     let device = Default::default();
     let mut learner = Daml::<B>::new(config.clone(), &device).context("building the learner")?;
-    let p = &config.policy;
-    assert_eq!(p.image_height, p.image_width);
-    let batch = dummy_meta_batch(tasks, frames, p.image_height, p.state_dim, p.action_dim, 0);
+    let batch = dummy_meta_batch_shaped(&shape, 0);
     for _ in 0..2 {
         learner.meta_train_step(&batch)?;
     }
@@ -112,6 +164,8 @@ fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
         "backend": m.backend.name(),
         "tasks": tasks,
         "frames": frames,
+        "image": [shape.height, shape.width],
+        "inner_steps": config.inner_steps,
         "steps": steps,
         "threads": rayon::current_num_threads(),
         "ms_per_step_median": (median * 10.0).round() / 10.0,

@@ -179,6 +179,11 @@ pub struct Table1Args {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Cells run at the same time, each on one thread (default 1: one after another, on
+    /// every core). On the small presets one thread trains a cell as fast as two, so
+    /// `--jobs 2` on 2 cores runs two cells in the time of one; results are bitwise the same.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
+    jobs: u16,
 }
 
 fn preset_train_config(
@@ -386,6 +391,11 @@ impl OnBackend for Table1Args {
 }
 
 fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
+    if a.jobs > 1 && std::env::var_os("MATMUL_NUM_THREADS").is_none() {
+        // Each cell gets one core: the matrix products' own pool (sized on first use, still
+        // single-threaded here) must not spread every cell over all cores.
+        std::env::set_var("MATMUL_NUM_THREADS", "1");
+    }
     let mut config = match &a.config {
         Some(p) => Table1Config::from_file(p)?,
         None => Table1Config::preset(a.preset.name())?,
@@ -408,6 +418,7 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
         &RunOptions {
             out: out.clone(),
             progress: !a.quiet,
+            jobs: usize::from(a.jobs),
         },
     )?;
     println!("{}", table.markdown());

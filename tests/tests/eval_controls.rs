@@ -28,6 +28,7 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
         &RunOptions {
             out: out.path().to_path_buf(),
             progress: false,
+            jobs: 1,
         },
     )
     .unwrap();

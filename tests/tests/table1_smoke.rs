@@ -13,6 +13,7 @@ fn smoke_preset_fills_every_cell_and_resumes() {
     let options = RunOptions {
         out: out.path().to_path_buf(),
         progress: false,
+        jobs: 1,
     };
     let table = table1::run(&config, &options).unwrap();
     assert_eq!(table.cells.len(), SCENES.len() * config.rows.len());

@@ -245,6 +245,7 @@ fn a_user_learner_runs_through_table1() {
     let options = RunOptions {
         out: out.path().to_path_buf(),
         progress: false,
+        jobs: 1,
     };
     let config = config();
     let table = table1::run_with(&config, &options, &learners, &losses).unwrap();
@@ -285,6 +286,7 @@ fn a_user_learner_runs_through_table1() {
         &RunOptions {
             out: bad_out.path().to_path_buf(),
             progress: false,
+            jobs: 1,
         },
         &learners,
         &losses,
@@ -299,6 +301,7 @@ fn a_user_learner_runs_through_table1() {
         &RunOptions {
             out: plain.path().to_path_buf(),
             progress: false,
+            jobs: 1,
         },
     )
     .unwrap();

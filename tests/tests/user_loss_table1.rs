@@ -59,6 +59,7 @@ fn a_user_loss_runs_through_table1() {
     let options = RunOptions {
         out: out.path().to_path_buf(),
         progress: false,
+        jobs: 1,
     };
     let table = table1::run_with_losses(&config, &options, &losses).unwrap();
     let cell = table

@@ -239,7 +239,7 @@ impl Embodiment for DummyEmbodiment {
 }
 
 /// A seeded meta-batch of `tasks` tasks with random frames `[t, 3, size, size]`,
-/// states of `state_dim` and actions of `action_dim`.
+/// states of `state_dim` and actions of `action_dim` (no gripper commands, no contact pose).
 pub fn dummy_meta_batch(
     tasks: usize,
     t: usize,
@@ -248,13 +248,63 @@ pub fn dummy_meta_batch(
     action_dim: usize,
     seed: u64,
 ) -> MetaBatch {
+    dummy_meta_batch_shaped(
+        &DummyBatchShape {
+            tasks,
+            frames: t,
+            height: size,
+            width: size,
+            state_dim,
+            action_dim,
+            gripper: false,
+            contact_pose: false,
+        },
+        seed,
+    )
+}
+
+/// The sizes of a [`dummy_meta_batch_shaped`] batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DummyBatchShape {
+    /// Tasks in the batch.
+    pub tasks: usize,
+    /// Frames per demo.
+    pub frames: usize,
+    /// Image height.
+    pub height: usize,
+    /// Image width.
+    pub width: usize,
+    /// Robot state dimension.
+    pub state_dim: usize,
+    /// Action dimension.
+    pub action_dim: usize,
+    /// Record a gripper command per robot step.
+    pub gripper: bool,
+    /// Record a contact pose (9 values) in each robot demo.
+    pub contact_pose: bool,
+}
+
+/// A seeded meta-batch of the given shape with random frames, states, actions (and gripper
+/// commands in {0, 1}); the final pose, and the contact pose when asked for, are zero.
+/// Without gripper and contact pose it is [`dummy_meta_batch`]'s batch, bit for bit.
+pub fn dummy_meta_batch_shaped(shape: &DummyBatchShape, seed: u64) -> MetaBatch {
+    let DummyBatchShape {
+        tasks,
+        frames: t,
+        height,
+        width,
+        state_dim,
+        action_dim,
+        gripper,
+        contact_pose,
+    } = *shape;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let frames = |rng: &mut ChaCha8Rng| Frames {
         t,
         channels: 3,
-        height: size,
-        width: size,
-        data: (0..t * 3 * size * size)
+        height,
+        width,
+        data: (0..t * 3 * height * width)
             .map(|_| rng.random::<f32>())
             .collect(),
     };
@@ -268,7 +318,7 @@ pub fn dummy_meta_batch(
                     ..Default::default()
                 },
             };
-            let robot = RobotDemo {
+            let mut robot = RobotDemo {
                 frames: frames(&mut rng),
                 depth: None,
                 states: Sequence {
@@ -289,6 +339,14 @@ pub fn dummy_meta_batch(
                     ..Default::default()
                 },
             };
+            if gripper {
+                robot.gripper = (0..t)
+                    .map(|_| if rng.random::<bool>() { 1.0 } else { 0.0 })
+                    .collect();
+            }
+            if contact_pose {
+                robot.contact_pose = Some(vec![0.0; 9]);
+            }
             TaskDemos {
                 task: TaskInfo {
                     id: format!("dummy-{i}"),

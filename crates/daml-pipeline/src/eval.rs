@@ -29,7 +29,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use daml_core::{
-    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, Registry, RobotDemo, Sequence,
+    Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, MetaLearner, Registry, RobotDemo, Sequence,
 };
 use daml_data::file::{dequantise, quantise};
 use daml_data::{
@@ -416,6 +416,251 @@ struct RunInfoView {
     data_dir: PathBuf,
 }
 
+/// The evaluation protocol's world: the simulator source that records the conditioning
+/// demos, the robot and the rollouts' settings. [`evaluate`] runs it on the held-out objects;
+/// meta-training runs it on the validation objects (`TrainConfig::rollouts`).
+pub(crate) struct ClosedLoop {
+    source: SimSource,
+    robot: String,
+    rollout_sim: SimConfig,
+    /// Frames of a conditioning video (the training frame count).
+    frames: usize,
+}
+
+/// What [`ClosedLoop::run`] runs for every task: the conditions, rollouts per condition, the
+/// conditioning demos' domain and the seed of demos and placements.
+pub(crate) struct Trials<'a> {
+    pub(crate) conditions: &'a [Condition],
+    pub(crate) trials: u32,
+    pub(crate) domain: DataDomain,
+    pub(crate) seed: u64,
+}
+
+/// Where [`ClosedLoop::run`] writes the MCAP files and GIFs of the first adapted rollouts.
+pub(crate) struct Recording<'a> {
+    pub(crate) dir: &'a Path,
+    pub(crate) gifs: usize,
+}
+
+impl ClosedLoop {
+    /// The world of `scene` with `robot`, rendered at the learner's image size; episodes of
+    /// `episode_steps` control steps (`None`: the scene's own).
+    pub(crate) fn new(
+        scene: SceneKind,
+        robot: &str,
+        shapes: &daml_core::DataShapes,
+        frames: usize,
+        episode_steps: Option<usize>,
+    ) -> Result<Self> {
+        let sim = SimConfig {
+            resolution: Resolution {
+                width: shapes.image_width,
+                height: shapes.image_height,
+            },
+            ..SimConfig::default()
+        };
+        let source = SimSource::new(SimSourceConfig {
+            scene,
+            robot: robot.into(),
+            sim,
+            ..Default::default()
+        })?;
+        // The rollouts' world; the demos keep the scene's length.
+        let rollout_sim = SimConfig {
+            episode_steps: episode_steps.or(source.config().sim.episode_steps),
+            ..source.config().sim
+        };
+        Ok(ClosedLoop {
+            source,
+            robot: robot.into(),
+            rollout_sim,
+            frames,
+        })
+    }
+
+    /// The tasks of `split` (at most `max_tasks`); an error when there are none.
+    pub(crate) fn tasks(&self, split: Split, max_tasks: Option<usize>) -> Result<Vec<TaskSpec>> {
+        let mut tasks = self.source.task_specs(split)?;
+        if let Some(n) = max_tasks {
+            tasks.truncate(n);
+        }
+        if tasks.is_empty() {
+            let which = match split {
+                Split::Train => "training",
+                Split::Validation => "validation",
+                Split::Test => "held-out",
+            };
+            return Err(PipelineError::Config(format!(
+                "scene {} has no {which} objects",
+                self.source.config().scene.name()
+            )));
+        }
+        Ok(tasks)
+    }
+
+    /// Runs `trials.trials` rollouts of every task under every condition of
+    /// `trials.conditions`, from the same placements (paired trials): each task's
+    /// conditioning demo is recorded once (seeds from `trials.seed`), the learner adapted to
+    /// it once, and its policy reset before every trial.
+    pub(crate) fn run(
+        &self,
+        learner: &dyn MetaLearner,
+        normalization: Option<&StateNormalization>,
+        tasks: &[TaskSpec],
+        trials: &Trials<'_>,
+        mut recording: Option<Recording<'_>>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(BTreeMap<Condition, ConditionSummary>, Vec<EpisodeResult>)> {
+        let source = &self.source;
+        let Trials {
+            conditions,
+            trials,
+            domain,
+            seed,
+        } = *trials;
+        let mut summaries: BTreeMap<Condition, ConditionSummary> = BTreeMap::new();
+        let mut episodes = Vec::new();
+        for (ti, task) in tasks.iter().enumerate() {
+            let index = ti as u32;
+            let human = human_demo(
+                source,
+                task,
+                domain,
+                index,
+                episode_seed(seed, ti, u64::MAX),
+            )?;
+            for &condition in conditions {
+                // The conditioning video (None: no adaptation) and who made it.
+                let control_video = match condition {
+                    Condition::Adapted | Condition::Unadapted => None,
+                    Condition::Shuffled => Some(human_demo(
+                        source,
+                        &mirrored_task(task)?,
+                        domain,
+                        index,
+                        episode_seed(seed, ti, u64::MAX - 1),
+                    )?),
+                    Condition::Oracle => Some(robot_video(
+                        source,
+                        task,
+                        index,
+                        episode_seed(seed, ti, u64::MAX - 2),
+                    )?),
+                };
+                let video = match condition {
+                    Condition::Adapted => Some(&human),
+                    _ => control_video.as_ref(),
+                };
+                let (policy, demonstrator) = match video {
+                    Some(v) => (
+                        learner.adapt(&subsample(v, self.frames)?)?,
+                        v.meta.demonstrator.clone(),
+                    ),
+                    None => (learner.unadapted()?, "none".to_string()),
+                };
+                let mut controller = NormalisedController {
+                    policy,
+                    normalization: normalization.cloned(),
+                };
+                let summary = summaries.entry(condition).or_default();
+                for trial in 0..trials {
+                    // The same placements for every condition: the trials are paired.
+                    let episode = episode_seed(seed, ti, u64::from(trial));
+                    // Nothing carries over from the previous trial (a recurrent state).
+                    controller.policy.reset();
+                    let mut world = World::new(
+                        task,
+                        Domain::Robot,
+                        ActorSpec::Robot {
+                            name: self.robot.clone(),
+                            arm: None,
+                        },
+                        &self.rollout_sim,
+                        episode,
+                    )?;
+                    let record = condition == Condition::Adapted
+                        && recording.as_ref().is_some_and(|r| r.gifs > 0);
+                    let (outcome, steps, gif) = if record {
+                        let (o, n, demo) =
+                            recorded_rollout(&mut world, &mut controller, &self.robot)?;
+                        let gif = match recording.as_mut() {
+                            Some(r) => {
+                                r.gifs -= 1;
+                                let stem = format!("rollout-{}-trial{trial}", task.id());
+                                Some(write_rollout(r.dir, &stem, trial, &human, &demo)?)
+                            }
+                            None => None,
+                        };
+                        (o, n, gif)
+                    } else {
+                        let r = rollout(&mut world, &mut controller, false)?;
+                        (r.outcome, r.steps, None)
+                    };
+                    let chosen = world.chosen();
+                    summary.add(&outcome, chosen);
+                    episodes.push(EpisodeResult {
+                        task_id: task.id(),
+                        condition,
+                        trial,
+                        seed: episode,
+                        demonstrator: demonstrator.clone(),
+                        target_index: TARGET_INDEX,
+                        chosen,
+                        chosen_id: world.chosen_id(),
+                        outcome: match outcome.kind {
+                            OutcomeKind::Success => "success",
+                            OutcomeKind::MisidentifiedTask => "misidentified-task",
+                            OutcomeKind::ControlFailure => "control-failure",
+                        }
+                        .into(),
+                        reason: outcome.reason.clone(),
+                        steps,
+                        gif,
+                    });
+                    bar.inc(1);
+                    bar.set_message(format!(
+                        "{}: {}/{} successes",
+                        condition.name(),
+                        summary.counts.success,
+                        summary.counts.episodes
+                    ));
+                }
+            }
+        }
+        Ok((summaries, episodes))
+    }
+}
+
+/// Writes a recorded rollout as `DIR/STEM.mcap` (open it in Foxglove) and as `DIR/STEM.gif`
+/// beside the human demo that conditioned it; returns the GIF's file name.
+fn write_rollout(
+    dir: &Path,
+    stem: &str,
+    trial: u32,
+    human: &HumanDemo,
+    demo: &RobotDemo,
+) -> Result<String> {
+    let stored = StoredDemo::from_demo(&Demo::Robot(demo.clone()), trial)?;
+    write_demo_file(&dir.join(format!("{stem}.mcap")), &stored)?;
+    let name = format!("{stem}.gif");
+    daml_report::write_side_by_side_gif(
+        &dir.join(&name),
+        &[
+            daml_report::GifPanel {
+                label: "human demo".into(),
+                frames: &human.frames,
+            },
+            daml_report::GifPanel {
+                label: "robot rollout".into(),
+                frames: &demo.frames,
+            },
+        ],
+        3,
+        10,
+    )?;
+    Ok(name)
+}
+
 /// Evaluates the run in `run_dir` on the held-out objects of its scene and writes
 /// `summary.json`, `episodes.json` and GIFs into `out_dir` (default `RUN_DIR/eval`).
 ///
@@ -461,36 +706,14 @@ pub fn evaluate<B: PatchBackend>(
     let manifest = Manifest::read(&info.data_dir)?;
     let scene = SceneKind::parse(&manifest.scene)?;
     let learner = load_learner(&ckpt, learners, losses, device)?;
-    let shapes = learner.shapes();
-    let frames = ckpt.config.sampler.frames;
-    let sim = SimConfig {
-        resolution: Resolution {
-            width: shapes.image_width,
-            height: shapes.image_height,
-        },
-        ..SimConfig::default()
-    };
-    let source = SimSource::new(SimSourceConfig {
+    let world = ClosedLoop::new(
         scene,
-        robot: manifest.robot.clone(),
-        sim,
-        ..Default::default()
-    })?;
-    // The rollouts' world; the demos keep the scene's length.
-    let rollout_sim = SimConfig {
-        episode_steps: config.episode_steps.or(source.config().sim.episode_steps),
-        ..source.config().sim
-    };
-    let mut tasks = source.task_specs(Split::Test)?;
-    if let Some(n) = config.max_tasks {
-        tasks.truncate(n);
-    }
-    if tasks.is_empty() {
-        return Err(PipelineError::Config(format!(
-            "scene {} has no held-out objects",
-            scene.name()
-        )));
-    }
+        &manifest.robot,
+        &learner.shapes(),
+        ckpt.config.sampler.frames,
+        config.episode_steps,
+    )?;
+    let tasks = world.tasks(Split::Test, config.max_tasks)?;
     let out = out_dir.map_or_else(|| run_dir.join("eval"), Path::to_path_buf);
     std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
         path: out.clone(),
@@ -508,136 +731,22 @@ pub fn evaluate<B: PatchBackend>(
         progress,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} episodes, ETA {eta} {msg}",
     );
-    let mut summaries: BTreeMap<Condition, ConditionSummary> = BTreeMap::new();
-    let mut episodes = Vec::new();
-    let mut gifs_left = config.gifs;
-    for (ti, task) in tasks.iter().enumerate() {
-        let index = ti as u32;
-        let human = human_demo(
-            &source,
-            task,
-            config.domain,
-            index,
-            episode_seed(config.seed, ti, u64::MAX),
-        )?;
-        for &condition in conditions {
-            // The conditioning video (None: no adaptation) and who made it.
-            let control_video = match condition {
-                Condition::Adapted | Condition::Unadapted => None,
-                Condition::Shuffled => Some(human_demo(
-                    &source,
-                    &mirrored_task(task)?,
-                    config.domain,
-                    index,
-                    episode_seed(config.seed, ti, u64::MAX - 1),
-                )?),
-                Condition::Oracle => Some(robot_video(
-                    &source,
-                    task,
-                    index,
-                    episode_seed(config.seed, ti, u64::MAX - 2),
-                )?),
-            };
-            let video = match condition {
-                Condition::Adapted => Some(&human),
-                _ => control_video.as_ref(),
-            };
-            let (policy, demonstrator) = match video {
-                Some(v) => (
-                    learner.adapt(&subsample(v, frames)?)?,
-                    v.meta.demonstrator.clone(),
-                ),
-                None => (learner.unadapted()?, "none".to_string()),
-            };
-            let mut controller = NormalisedController {
-                policy,
-                normalization: ckpt.normalization.clone(),
-            };
-            let summary = summaries.entry(condition).or_default();
-            for trial in 0..config.trials {
-                // The same placements for every condition: the trials are paired.
-                let seed = episode_seed(config.seed, ti, u64::from(trial));
-                // Nothing carries over from the previous trial (a recurrent state).
-                controller.policy.reset();
-                let mut world = World::new(
-                    task,
-                    Domain::Robot,
-                    ActorSpec::Robot {
-                        name: manifest.robot.clone(),
-                        arm: None,
-                    },
-                    &rollout_sim,
-                    seed,
-                )?;
-                let record = gifs_left > 0 && condition == Condition::Adapted;
-                let (outcome, steps, recorded) = if record {
-                    let (o, n, demo) =
-                        recorded_rollout(&mut world, &mut controller, &manifest.robot)?;
-                    (o, n, Some(demo))
-                } else {
-                    let r = rollout(&mut world, &mut controller, false)?;
-                    (r.outcome, r.steps, None)
-                };
-                let chosen = world.chosen();
-                summary.add(&outcome, chosen);
-                let gif = match &recorded {
-                    Some(demo) => {
-                        gifs_left -= 1;
-                        let stem = format!("rollout-{}-trial{trial}", task.id());
-                        // The rollout as an MCAP file (open it in Foxglove) and as a GIF
-                        // beside the human demo that conditioned it.
-                        let stored = StoredDemo::from_demo(&Demo::Robot(demo.clone()), trial)?;
-                        write_demo_file(&out.join(format!("{stem}.mcap")), &stored)?;
-                        let f = &demo.frames;
-                        let name = format!("{stem}.gif");
-                        daml_report::write_side_by_side_gif(
-                            &out.join(&name),
-                            &[
-                                daml_report::GifPanel {
-                                    label: "human demo".into(),
-                                    frames: &human.frames,
-                                },
-                                daml_report::GifPanel {
-                                    label: "robot rollout".into(),
-                                    frames: f,
-                                },
-                            ],
-                            3,
-                            10,
-                        )?;
-                        Some(name)
-                    }
-                    None => None,
-                };
-                episodes.push(EpisodeResult {
-                    task_id: task.id(),
-                    condition,
-                    trial,
-                    seed,
-                    demonstrator: demonstrator.clone(),
-                    target_index: TARGET_INDEX,
-                    chosen,
-                    chosen_id: world.chosen_id(),
-                    outcome: match outcome.kind {
-                        OutcomeKind::Success => "success",
-                        OutcomeKind::MisidentifiedTask => "misidentified-task",
-                        OutcomeKind::ControlFailure => "control-failure",
-                    }
-                    .into(),
-                    reason: outcome.reason.clone(),
-                    steps,
-                    gif,
-                });
-                bar.inc(1);
-                bar.set_message(format!(
-                    "{}: {}/{} successes",
-                    condition.name(),
-                    summary.counts.success,
-                    summary.counts.episodes
-                ));
-            }
-        }
-    }
+    let (summaries, episodes) = world.run(
+        &*learner,
+        ckpt.normalization.as_ref(),
+        &tasks,
+        &Trials {
+            conditions,
+            trials: config.trials,
+            domain: config.domain,
+            seed: config.seed,
+        },
+        Some(Recording {
+            dir: &out,
+            gifs: config.gifs,
+        }),
+        &bar,
+    )?;
     bar.finish_and_clear();
     let adapted = summaries
         .get(&Condition::Adapted)

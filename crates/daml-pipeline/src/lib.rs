@@ -2,8 +2,9 @@
 //!
 //! * [`train`]: meta-trains a learner (any learner of the registry, by the name in
 //!   [`TrainConfig::learner`], through `daml_core::MetaLearner`) on a dataset directory into a run directory, with a
-//!   progress bar, metrics (`metrics.jsonl`), periodic validation, atomic checkpoints,
-//!   exact resume, model selection by validation loss, a learning-curve PNG, a NaN/inf stop
+//!   progress bar, metrics (`metrics.jsonl`), periodic validation (optionally in closed
+//!   loop on the validation objects, [`RolloutValidation`]), atomic checkpoints, exact
+//!   resume, model selection (validation loss, identification or closed-loop success), a learning-curve PNG, a NaN/inf stop
 //!   that keeps the last good checkpoint, and a safetensors export of the selected policy.
 //! * [`evaluate`]: for each held-out object, one human demo by a demonstrator never seen in
 //!   training, one adaptation (Algorithm 2), then closed-loop rollouts in the simulator;
@@ -36,7 +37,7 @@ pub use eval::{
 pub use train::{
     build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint,
     read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord, ModelSelection,
-    TrainConfig, TrainReport,
+    RolloutScore, RolloutValidation, TrainConfig, TrainReport,
 };
 
 /// The learner registry's types, re-exported: [`train`] and [`evaluate`] take a

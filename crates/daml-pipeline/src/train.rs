@@ -6,7 +6,9 @@
 //!   never interrupted.
 //! * **Model selection**: every `val_every` iterations the mean meta-loss over `val_batches`
 //!   fixed validation batches (objects of the validation split, no augmentation) is measured;
-//!   the lowest one is kept in `best.json` and exported, as in the paper's appendix.
+//!   the lowest one is kept in `best.json` and exported, as in the paper's appendix
+//!   (`select_by`: by default the identification probe decides; with closed-loop validation,
+//!   [`RolloutValidation`], the success of rollouts on the validation objects can).
 //! * **Non-finite losses**: a meta-gradient whose losses or gradient norm are NaN or infinite
 //!   is never applied; the run stops with [`PipelineError::NonFinite`] and the files on disk
 //!   are the last good checkpoint.
@@ -24,8 +26,10 @@ use daml_data::{
 use daml_learners::{DamlConfig, LearnerConstructor, LearnerSpec};
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
+use daml_sim::{SceneKind, TaskSpec};
 use serde::{Deserialize, Serialize};
 
+use crate::eval::{ClosedLoop, Condition, Trials};
 use crate::io::{progress_bar, read_json, write_json};
 use crate::{PipelineError, Result};
 
@@ -55,8 +59,14 @@ pub struct TrainConfig {
     pub val_batches: u64,
     /// Write a checkpoint every this many iterations (default 100; also at the end).
     pub checkpoint_every: u64,
-    /// How the selected model is chosen (default `identification`; `loss`: the paper's).
+    /// How the selected model is chosen (default `identification`; `loss`: the paper's;
+    /// `rollouts`: closed-loop validation, which needs [`TrainConfig::rollouts`]).
     pub select_by: ModelSelection,
+    /// Closed-loop validation: rollouts of the adapted policy on the validation objects
+    /// (default off). Left out of the serialised config when off, so the cache keys of runs
+    /// made before it existed stay valid.
+    #[serde(skip_serializing_if = "RolloutValidation::is_default")]
+    pub rollouts: RolloutValidation,
     /// Set the image size, depth, state, action and gripper dimensions of the policy from the
     /// dataset (default true).
     pub fit_policy_to_data: bool,
@@ -78,6 +88,7 @@ impl Default for TrainConfig {
             val_batches: 4,
             checkpoint_every: 100,
             select_by: ModelSelection::default(),
+            rollouts: RolloutValidation::default(),
             fit_policy_to_data: true,
             seed: 0,
             dataset: DatasetOptions::default(),
@@ -104,6 +115,12 @@ impl TrainConfig {
             if v == 0 {
                 return Err(PipelineError::Config(format!("{name} must be at least 1")));
             }
+        }
+        self.rollouts.validate(self.val_every)?;
+        if self.select_by == ModelSelection::Rollouts && self.rollouts.every == 0 {
+            return Err(PipelineError::Config(
+                "select_by = \"rollouts\" needs closed-loop validation: set rollouts.every".into(),
+            ));
         }
         if self.learner == DAML {
             self.daml.validate()?;
@@ -147,6 +164,85 @@ impl TrainConfig {
 
 /// The name of the DAML learner, whose options are the `daml` table.
 const DAML: &str = "daml";
+
+/// Closed-loop validation during meta-training: the evaluation protocol (one human demo per
+/// object, adapted once, paired rollouts) on the *validation* objects, for the adapted
+/// policy and the shuffled control (the mirrored task's demo). The teacher-forced
+/// validation loss hardly tracks closed-loop success; this measures it, for the learning
+/// curve and for model selection (`select_by = "rollouts"`). It needs a dataset recorded
+/// from the simulator (its scene and robot are read from the manifest).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RolloutValidation {
+    /// Validate in closed loop every this many iterations (default 0: never); a multiple of
+    /// `val_every`. The last iteration is always validated when it is on.
+    pub every: u64,
+    /// Rollouts per validation object (default 3).
+    pub trials: u32,
+    /// Validation objects to use (default `None`: all, e.g. 8 for pushing).
+    pub max_tasks: Option<usize>,
+    /// Seed of the demos and placements (default 2000, distinct from the evaluation's 1000).
+    pub seed: u64,
+}
+
+impl Default for RolloutValidation {
+    fn default() -> Self {
+        RolloutValidation {
+            every: 0,
+            trials: 3,
+            max_tasks: None,
+            seed: 2000,
+        }
+    }
+}
+
+impl RolloutValidation {
+    fn is_default(&self) -> bool {
+        *self == RolloutValidation::default()
+    }
+
+    /// Whether iteration `done` of a run of `iterations` is validated in closed loop.
+    fn due(&self, done: u64, iterations: u64) -> bool {
+        self.every > 0 && (done.is_multiple_of(self.every) || done == iterations)
+    }
+
+    fn validate(&self, val_every: u64) -> Result<()> {
+        if self.every > 0 && !self.every.is_multiple_of(val_every.max(1)) {
+            return Err(PipelineError::Config(format!(
+                "rollouts.every ({}) must be a multiple of val_every ({val_every})",
+                self.every
+            )));
+        }
+        if self.trials == 0 {
+            return Err(PipelineError::Config(
+                "rollouts.trials must be at least 1".into(),
+            ));
+        }
+        if self.max_tasks == Some(0) {
+            return Err(PipelineError::Config(
+                "rollouts.max_tasks must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The closed-loop validation of one model ([`RolloutValidation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RolloutScore {
+    /// Episodes per condition.
+    pub episodes: usize,
+    /// Success rate of the adapted policy in [0, 1].
+    pub success_rate: f64,
+    /// Of the adapted episodes that chose an object or container, the share that chose the
+    /// target.
+    pub chosen_target_rate: Option<f64>,
+    /// Success rate after adapting on the mirrored task's demo (about 0 for a policy that
+    /// follows the video, about chance for one that ignores it).
+    pub shuffled_success_rate: f64,
+    /// The shuffled control's share of choosing episodes that chose the original target.
+    pub shuffled_chosen_target_rate: Option<f64>,
+}
 
 /// The data shapes of a dataset, read from its first robot demo.
 pub fn dataset_shapes(dataset: &Dataset) -> Result<DataShapes> {
@@ -217,6 +313,9 @@ pub struct BestModel {
     /// Validation tasks the accuracy was measured on.
     #[serde(default)]
     pub id_tasks: Option<usize>,
+    /// Its closed-loop validation success rate, where measured ([`RolloutValidation`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout_success: Option<f64>,
 }
 
 impl BestModel {
@@ -243,12 +342,24 @@ pub enum ModelSelection {
     /// the task was read from the video).
     #[default]
     Identification,
+    /// Highest closed-loop validation success ([`RolloutValidation`]); a model validated
+    /// in closed loop is preferred to one that was not, and ties are decided by the lower
+    /// validation meta-loss.
+    Rollouts,
 }
 
 impl ModelSelection {
     /// Whether `candidate` should replace `best`.
     pub fn prefers(self, candidate: &BestModel, best: &BestModel) -> bool {
         let by_loss = candidate.val_loss < best.val_loss;
+        if self == ModelSelection::Rollouts {
+            return match (candidate.rollout_success, best.rollout_success) {
+                (Some(c), Some(b)) if c != b => c > b,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                _ => by_loss,
+            };
+        }
         match (
             self,
             candidate.significant_accuracy(),
@@ -309,6 +420,9 @@ pub struct MetricRecord {
     /// The same measurement on fixed training batches (validation records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub train_identification: Option<Identification>,
+    /// Closed-loop validation (validation records where it ran; [`RolloutValidation`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollouts: Option<RolloutScore>,
 }
 
 /// What a run did.
@@ -479,6 +593,7 @@ fn record(
     MetricRecord {
         identification: None,
         train_identification: None,
+        rollouts: None,
         iteration,
         split: split.into(),
         meta_loss: s.meta_loss,
@@ -540,14 +655,28 @@ pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
         "own demo beats another task's demo",
         &accuracy,
     );
-    if !id.points.is_empty() {
+    let success = |r: &MetricRecord| r.rollouts.map(|s| 100.0 * s.success_rate);
+    let shuffled_success = |r: &MetricRecord| r.rollouts.map(|s| 100.0 * s.shuffled_success_rate);
+    let curves: Vec<_> = [
+        id,
+        series("validation", "closed-loop success", &success),
+        series(
+            "validation",
+            "closed-loop success, mirrored task's demo",
+            &shuffled_success,
+        ),
+    ]
+    .into_iter()
+    .filter(|c| !c.points.is_empty())
+    .collect();
+    if !curves.is_empty() {
         let chart = daml_report::ChartConfig {
             title: format!("task identification: {run_name}"),
             x_label: "iteration".into(),
-            y_label: "validation tasks (%)".into(),
+            y_label: "validation tasks or episodes (%)".into(),
             ..Default::default()
         };
-        daml_report::write_line_chart(&run_dir.join("identification_curve.png"), &chart, &[id])?;
+        daml_report::write_line_chart(&run_dir.join("identification_curve.png"), &chart, &curves)?;
     }
     Ok(path)
 }
@@ -686,6 +815,61 @@ fn identification(
     }))
 }
 
+/// The world and validation objects of closed-loop validation, when `config.rollouts` is on.
+fn closed_loop_validation(
+    config: &TrainConfig,
+    data_dir: &Path,
+    learner: &dyn MetaLearner,
+) -> Result<Option<(ClosedLoop, Vec<TaskSpec>)>> {
+    if config.rollouts.every == 0 {
+        return Ok(None);
+    }
+    let manifest = daml_data::Manifest::read(data_dir)?;
+    let scene = SceneKind::parse(&manifest.scene).map_err(|e| {
+        PipelineError::Config(format!(
+            "rollouts: closed-loop validation needs a dataset recorded from the simulator ({}): {e}",
+            data_dir.display()
+        ))
+    })?;
+    let world = ClosedLoop::new(
+        scene,
+        &manifest.robot,
+        &learner.shapes(),
+        config.sampler.frames,
+        None,
+    )?;
+    let tasks = world.tasks(daml_sim::Split::Validation, config.rollouts.max_tasks)?;
+    Ok(Some((world, tasks)))
+}
+
+/// Closed-loop validation of the current model: the adapted policy and the shuffled control
+/// on the validation objects (see [`RolloutValidation`]).
+fn rollout_score(
+    world: &ClosedLoop,
+    tasks: &[TaskSpec],
+    learner: &dyn MetaLearner,
+    normalization: Option<&StateNormalization>,
+    settings: &RolloutValidation,
+) -> Result<RolloutScore> {
+    let trials = Trials {
+        conditions: &[Condition::Adapted, Condition::Shuffled],
+        trials: settings.trials,
+        domain: daml_data::Domain::HumanSameView,
+        seed: settings.seed,
+    };
+    let hidden = progress_bar(0, false, "");
+    let (summaries, _) = world.run(learner, normalization, tasks, &trials, None, &hidden)?;
+    let of = |c: Condition| summaries.get(&c).copied().unwrap_or_default();
+    let (adapted, shuffled) = (of(Condition::Adapted), of(Condition::Shuffled));
+    Ok(RolloutScore {
+        episodes: adapted.counts.episodes,
+        success_rate: adapted.success_rate,
+        chosen_target_rate: adapted.chosen_target_rate,
+        shuffled_success_rate: shuffled.success_rate,
+        shuffled_chosen_target_rate: shuffled.chosen_target_rate,
+    })
+}
+
 /// Validates the current model: the validation meta-loss and identification, and the same
 /// identification on fixed training batches (a gap between the two is overfitting to the
 /// training objects).
@@ -805,6 +989,7 @@ pub fn train<B: PatchBackend>(
     } else {
         None
     };
+    let closed_loop = closed_loop_validation(&config, data_dir, &*learner)?;
     // Fixed training batches for the identification probe: validation-sized, no augmentation.
     let train_probe = {
         let mut c = config.sampler.clone();
@@ -842,6 +1027,7 @@ pub fn train<B: PatchBackend>(
                 val_loss: v.stats.meta_loss,
                 id_accuracy: v.id.map(|i| i.accuracy),
                 id_tasks: v.id.map(|i| i.tasks),
+                rollout_success: None,
             });
             save(&*learner, 0, best, &best_path)?;
         }
@@ -858,6 +1044,7 @@ pub fn train<B: PatchBackend>(
     let mut last_train = None;
     let mut last_val = best.map(|b| b.val_loss);
     let mut last_id = best.and_then(|b| b.id_accuracy);
+    let mut last_rollouts = best.and_then(|b| b.rollout_success);
     let mut batches = sampler.prefetch(Split::Train, start, 2);
     for it in start..config.iterations {
         let batch = batches.next().unwrap_or_else(|| {
@@ -891,9 +1078,25 @@ pub fn train<B: PatchBackend>(
         if done % config.val_every == 0 || done == config.iterations {
             if let Some(vs) = &val_sampler {
                 let v = validate_model(&*learner, vs, &train_probe, config.val_batches)?;
+                let rollouts = match &closed_loop {
+                    Some((world, tasks)) if config.rollouts.due(done, config.iterations) => {
+                        Some(rollout_score(
+                            world,
+                            tasks,
+                            &*learner,
+                            normalization.as_ref(),
+                            &config.rollouts,
+                        )?)
+                    }
+                    _ => None,
+                };
+                if let Some(r) = rollouts {
+                    last_rollouts = Some(r.success_rate);
+                }
                 log.push(MetricRecord {
                     identification: v.id,
                     train_identification: v.train_id,
+                    rollouts,
                     ..record(
                         done,
                         "validation",
@@ -909,6 +1112,7 @@ pub fn train<B: PatchBackend>(
                     val_loss: v.stats.meta_loss,
                     id_accuracy: v.id.map(|i| i.accuracy),
                     id_tasks: v.id.map(|i| i.tasks),
+                    rollout_success: rollouts.map(|r| r.success_rate),
                 };
                 if best.is_none_or(|b| config.select_by.prefers(&candidate, &b)) {
                     best = Some(candidate);
@@ -921,10 +1125,11 @@ pub fn train<B: PatchBackend>(
         }
         bar.set_position(done);
         bar.set_message(format!(
-            "loss {:.4}{}{}",
+            "loss {:.4}{}{}{}",
             stats.meta_loss,
             last_val.map_or_else(String::new, |v| format!(", val {v:.4}")),
-            last_id.map_or_else(String::new, |a| format!(", id {:.0}%", 100.0 * a))
+            last_id.map_or_else(String::new, |a| format!(", id {:.0}%", 100.0 * a)),
+            last_rollouts.map_or_else(String::new, |a| format!(", val success {:.0}%", 100.0 * a))
         ));
     }
     bar.finish_and_clear();
@@ -1032,6 +1237,7 @@ mod tests {
             val_loss,
             id_accuracy,
             id_tasks: id_accuracy.map(|_| 32),
+            rollout_success: None,
         };
         let by_id = ModelSelection::Identification;
         assert!(by_id.prefers(&m(0.5, Some(0.8)), &m(0.1, Some(0.5))));
@@ -1042,6 +1248,29 @@ mod tests {
         assert!(!by_id.prefers(&m(0.2, Some(0.66)), &m(0.1, Some(0.5))));
         assert!(by_id.prefers(&m(0.1, None), &m(0.2, None)));
         assert!(!ModelSelection::Loss.prefers(&m(0.5, Some(1.0)), &m(0.1, Some(0.0))));
+    }
+
+    #[test]
+    fn closed_loop_success_selects_and_the_loss_breaks_ties() {
+        let m = |val_loss, rollout_success| BestModel {
+            iteration: 0,
+            val_loss,
+            id_accuracy: Some(0.9),
+            id_tasks: Some(32),
+            rollout_success,
+        };
+        let by = ModelSelection::Rollouts;
+        assert!(by.prefers(&m(0.5, Some(0.8)), &m(0.1, Some(0.5))));
+        assert!(!by.prefers(&m(0.1, Some(0.5)), &m(0.5, Some(0.8))));
+        // Validated in closed loop beats not validated, whatever the losses.
+        assert!(by.prefers(&m(0.9, Some(0.0)), &m(0.1, None)));
+        assert!(!by.prefers(&m(0.1, None), &m(0.9, Some(0.0))));
+        // Equal success, or neither validated: the lower loss.
+        assert!(by.prefers(&m(0.1, Some(0.5)), &m(0.2, Some(0.5))));
+        assert!(!by.prefers(&m(0.2, Some(0.5)), &m(0.1, Some(0.5))));
+        assert!(by.prefers(&m(0.1, None), &m(0.2, None)));
+        // The other rules ignore it.
+        assert!(!ModelSelection::Identification.prefers(&m(0.5, Some(1.0)), &m(0.1, Some(0.0))));
     }
 
     #[test]

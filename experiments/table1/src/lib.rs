@@ -15,6 +15,9 @@
 //!    a finished cell with the same fingerprint is reused, so a killed `table1` run
 //!    continues where it stopped.
 //!
+//! Every dataset the remaining cells need is made first; the cells then run one after
+//! another, or [`RunOptions::jobs`] at a time, each on one thread (bitwise the same results).
+//!
 //! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`:
 //! `daml`, `contextual`, `da-lstm`; or [`run_with`] with a user's own learners registered in
 //! it). Rows whose learner is not registered are listed in the table as not implemented, with
@@ -33,22 +36,22 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use daml_core::Registry;
 use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
-use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
-    build_learner, builtin_learners, evaluate, read_run_config, train, Condition, ConditionSummary,
-    CpuBackend, EvalConfig, EvalSummary, LearnerConstructor, TrainConfig,
+    build_learner, builtin_learners, read_run_config, Condition, ConditionSummary, CpuBackend,
+    EvalConfig, EvalSummary, LearnerConstructor, TrainConfig,
 };
 use daml_render::Resolution;
 use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+
+mod cells;
 
 /// The presets shipped with the crate.
 pub const PRESETS: [(&str, &str); 4] = [
@@ -427,7 +430,8 @@ pub struct CellResult {
     pub iterations: Option<u64>,
     /// Iteration of the selected model and its validation loss.
     pub selected: Option<(u64, f64)>,
-    /// Seconds spent on this cell when it was computed (data, training and evaluation).
+    /// Seconds spent on this cell when it was computed (meta-training and evaluation; its
+    /// dataset is generated before, for every cell of the scene).
     pub seconds: Option<f64>,
     /// The run directory, relative to the output folder.
     pub run_dir: Option<String>,
@@ -579,8 +583,14 @@ impl CellResult {
 pub struct RunOptions {
     /// Output folder.
     pub out: PathBuf,
-    /// Progress bars on stderr.
+    /// Progress bars on stderr (shown only while one cell runs at a time).
     pub progress: bool,
+    /// Cells meta-trained and evaluated at the same time (1: one after another). With more
+    /// than one, each cell runs on one thread (its own rayon pool of one thread; also set
+    /// `MATMUL_NUM_THREADS=1` before the process's first matrix product, as `paper_repro
+    /// table1 --jobs` does, or the cells' matrix products share one pool of all cores). The
+    /// results are bitwise those of a sequential run.
+    pub jobs: usize,
 }
 
 /// Version of what a cached cell holds and how it was measured: bumped when a cell of the
@@ -754,12 +764,16 @@ pub fn run_with<B: PatchBackend>(
             .collect(),
         cells: Vec::new(),
     };
+    // Finished and unimplemented cells first; the others are run below, at most
+    // `options.jobs` at a time, after every dataset they need exists.
+    let mut slots: Vec<Option<CellResult>> = Vec::with_capacity(plans.len());
+    let mut todo = Vec::new();
     for (i, plan) in plans.iter().enumerate() {
         let name = format!("{}__{}", plan.scene, plan.row.key);
         let fp = fingerprint(plan, &B::name(&device))?;
         let cell_path = out_cell_path(out, &name);
         let paper = paper_number(&plan.row.key, &plan.scene);
-        eprintln!(
+        let header = format!(
             "[{}/{}] {} / {}",
             i + 1,
             plans.len(),
@@ -767,7 +781,11 @@ pub fn run_with<B: PatchBackend>(
             plan.row.label
         );
         if !plan.implemented {
-            table.cells.push(CellResult {
+            eprintln!(
+                "{header}\n  learner '{}' is not registered",
+                plan.row.learner
+            );
+            slots.push(Some(CellResult {
                 scene: plan.scene.clone(),
                 row: plan.row.key.clone(),
                 label: plan.row.label.clone(),
@@ -782,117 +800,45 @@ pub fn run_with<B: PatchBackend>(
                 run_dir: None,
                 fingerprint: fp,
                 eval: None,
-            });
-            eprintln!("  learner '{}' is not registered", plan.row.learner);
+            }));
             continue;
         }
         if let Some(c) = cached_cell::<B>(&cell_path, plan, &device)? {
             eprintln!(
-                "  finished earlier: {:.1}%",
+                "{header}\n  finished earlier: {:.1}%",
                 c.success_percent.unwrap_or(f64::NAN)
             );
-            table.cells.push(c);
+            slots.push(Some(c));
             continue;
         }
-        let clock = Instant::now();
-        let data = ensure_dataset(out, &plan.scene, &plan.data, options.progress)?;
-        let run_rel = format!("runs/{name}");
-        let run_dir = out.join(&run_rel);
-        let report = train(
-            &plan.train,
-            &data,
-            &run_dir,
-            TrainOptions {
-                resume: true,
-                progress: options.progress,
-            },
-            learners,
-            losses,
-            &device,
-        )
-        .with_context(|| format!("meta-training {name} in {}", run_dir.display()))?;
-        eprintln!(
-            "  trained {} iterations ({:.2} it/s){}",
-            report.iterations,
-            report.iterations_per_second,
-            report.best.map_or_else(String::new, |b| format!(
-                ", selected iteration {} (validation loss {:.4})",
-                b.iteration, b.val_loss
-            ))
-        );
-        let summary = evaluate(
-            &run_dir,
-            &plan.eval,
-            None,
-            options.progress,
-            learners,
-            losses,
-            &device,
-        )
-        .with_context(|| format!("evaluating {name}"))?;
-        eprintln!(
-            "  success {}/{} ({:.1}%; paper {})",
-            summary.counts.success,
-            summary.counts.episodes,
-            100.0 * summary.success_rate,
-            paper.map_or_else(|| "n/a".into(), |p| format!("{p:.1}%"))
-        );
-        for (name, c) in Condition::ALL[1..]
-            .iter()
-            .filter_map(|k| Some((k.name(), summary.condition(*k)?)))
-        {
-            eprintln!(
-                "  {name}: {}/{} ({:.1}%)",
-                c.counts.success,
-                c.counts.episodes,
-                100.0 * c.success_rate
-            );
-        }
-        // Learning curves and rollout GIFs are also collected at the top of the output folder.
-        let mut copies = vec![(
-            run_dir.join("learning_curve.png"),
-            out.join("curves").join(format!("{name}.png")),
-        )];
-        let eval_dir = run_dir.join("eval");
-        for entry in std::fs::read_dir(&eval_dir)
-            .with_context(|| format!("reading {}", eval_dir.display()))?
-        {
-            let path = entry?.path();
-            if path.extension().is_some_and(|e| e == "gif") {
-                if let Some(file) = path.file_name() {
-                    let dst = out
-                        .join("rollouts")
-                        .join(format!("{name}__{}", file.to_string_lossy()));
-                    copies.push((path.clone(), dst));
-                }
-            }
-        }
-        for (src, dst) in copies {
-            if let Some(dir) = dst.parent() {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
-        }
-        let cell = CellResult {
-            scene: plan.scene.clone(),
-            row: plan.row.key.clone(),
-            label: plan.row.label.clone(),
-            status: "measured".into(),
-            success_percent: Some(100.0 * summary.success_rate),
-            counts: Some(summary.counts),
-            controls: summary.controls.clone(),
-            paper_percent: paper,
-            iterations: Some(report.iterations),
-            selected: report.best.map(|b| (b.iteration, b.val_loss)),
-            seconds: Some(clock.elapsed().as_secs_f64()),
-            run_dir: Some(run_rel),
+        slots.push(None);
+        todo.push(cells::PendingCell {
+            slot: i,
+            header,
+            name,
+            plan,
             fingerprint: fp,
-            eval: Some(summary),
-        };
-        write_atomic(&cell_path, &serde_json::to_vec_pretty(&cell)?)?;
-        table.cells.push(cell);
+            paper,
+            data_dir: PathBuf::new(),
+        });
     }
+    for cell in &mut todo {
+        cell.data_dir = ensure_dataset(out, &cell.plan.scene, &cell.plan.data, options.progress)?;
+    }
+    let finished = cells::run_cells(
+        &todo,
+        &cells::CellContext {
+            out,
+            progress: options.progress,
+            learners,
+            losses,
+        },
+        options.jobs,
+    )?;
+    for (cell, result) in todo.iter().zip(finished) {
+        slots[cell.slot] = Some(result);
+    }
+    table.cells = slots.into_iter().flatten().collect();
     write_atomic(
         &out.join("table1.json"),
         &serde_json::to_vec_pretty(&table)?,

@@ -1,0 +1,228 @@
+//! Running the cells a table still needs: meta-training, evaluation with controls, the copies
+//! of curves and GIFs, and the cell's record, one cell after another or several at a time
+//! (`RunOptions::jobs`).
+//!
+//! With `jobs > 1` each cell runs on its own thread with a one-thread rayon pool. On the
+//! small presets one thread trains as fast as two (the tensors are small and rayon's
+//! hand-offs cost what they gain), so two cells side by side take the time of one; a cell's
+//! results are bitwise the same either way (docs/PERFORMANCE.md, "Training loop threads").
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context, Result};
+use daml_core::Registry;
+use daml_losses::LossConstructor;
+use daml_nn::PatchBackend;
+use daml_pipeline::train::TrainOptions;
+use daml_pipeline::{evaluate, train, Condition, LearnerConstructor};
+
+use crate::{out_cell_path, write_atomic, CellPlan, CellResult};
+
+/// A cell to run.
+pub(crate) struct PendingCell<'a> {
+    /// Its index in the table.
+    pub(crate) slot: usize,
+    /// `[i/n] scene / row`, printed when it starts.
+    pub(crate) header: String,
+    /// `scene__row`: its run folder and cell file.
+    pub(crate) name: String,
+    pub(crate) plan: &'a CellPlan,
+    pub(crate) fingerprint: String,
+    /// The paper's number, when it has one.
+    pub(crate) paper: Option<f64>,
+    /// Its scene's dataset.
+    pub(crate) data_dir: PathBuf,
+}
+
+/// What every cell of a table shares.
+pub(crate) struct CellContext<'a, B: PatchBackend> {
+    pub(crate) out: &'a Path,
+    pub(crate) progress: bool,
+    pub(crate) learners: &'a Registry<LearnerConstructor<B>>,
+    pub(crate) losses: &'a Registry<LossConstructor<B>>,
+}
+
+/// Runs `cells`, at most `jobs` at a time, and returns their results in order. After a
+/// failure no further cell starts; the cells already running finish (and are recorded, so a
+/// rerun reuses them), and the first failure in table order is returned.
+pub(crate) fn run_cells<B: PatchBackend>(
+    cells: &[PendingCell<'_>],
+    ctx: &CellContext<'_, B>,
+    jobs: usize,
+) -> Result<Vec<CellResult>> {
+    let workers = jobs.clamp(1, cells.len().max(1));
+    if workers == 1 {
+        return cells
+            .iter()
+            .map(|c| run_cell(c, ctx, ctx.progress, "  "))
+            .collect();
+    }
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let results: Vec<Mutex<Option<Result<CellResult>>>> =
+        cells.iter().map(|_| Mutex::new(None)).collect();
+    let worker = || -> Result<()> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .context("building a cell's thread pool")?;
+        while !failed.load(Ordering::SeqCst) {
+            let i = next.fetch_add(1, Ordering::SeqCst);
+            let Some(cell) = cells.get(i) else { break };
+            // Several cells print at once: each line names its cell; no progress bars.
+            let prefix = format!("  {}: ", cell.name);
+            let result = pool.install(|| run_cell(cell, ctx, false, &prefix));
+            if result.is_err() {
+                failed.store(true, Ordering::SeqCst);
+            }
+            *results[i]
+                .lock()
+                .map_err(|_| anyhow!("a cell's result lock was poisoned"))? = Some(result);
+        }
+        Ok(())
+    };
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers).map(|_| s.spawn(worker)).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().map_err(|_| anyhow!("a cell's thread panicked"))?)
+            .collect::<Result<Vec<()>>>()
+    })?;
+    let mut finished = Vec::with_capacity(cells.len());
+    for (cell, slot) in cells.iter().zip(results) {
+        let result = slot
+            .into_inner()
+            .map_err(|_| anyhow!("a cell's result lock was poisoned"))?;
+        match result {
+            Some(r) => finished.push(r?),
+            None => return Err(anyhow!("cell {} did not run", cell.name)),
+        }
+    }
+    Ok(finished)
+}
+
+/// Meta-trains and evaluates one cell, collects its curve and GIFs at the top of the output
+/// folder and records it; every line it prints starts with `prefix`.
+fn run_cell<B: PatchBackend>(
+    cell: &PendingCell<'_>,
+    ctx: &CellContext<'_, B>,
+    progress: bool,
+    prefix: &str,
+) -> Result<CellResult> {
+    let (plan, name, out) = (cell.plan, &cell.name, ctx.out);
+    eprintln!("{}", cell.header);
+    let device = B::Device::default();
+    let clock = Instant::now();
+    let run_rel = format!("runs/{name}");
+    let run_dir = out.join(&run_rel);
+    let report = train(
+        &plan.train,
+        &cell.data_dir,
+        &run_dir,
+        TrainOptions {
+            resume: true,
+            progress,
+        },
+        ctx.learners,
+        ctx.losses,
+        &device,
+    )
+    .with_context(|| format!("meta-training {name} in {}", run_dir.display()))?;
+    eprintln!(
+        "{prefix}trained {} iterations ({:.2} it/s){}",
+        report.iterations,
+        report.iterations_per_second,
+        report.best.map_or_else(String::new, |b| format!(
+            ", selected iteration {} (validation loss {:.4}{})",
+            b.iteration,
+            b.val_loss,
+            b.rollout_success.map_or_else(String::new, |s| format!(
+                ", closed-loop validation success {:.1}%",
+                100.0 * s
+            ))
+        ))
+    );
+    let summary = evaluate(
+        &run_dir,
+        &plan.eval,
+        None,
+        progress,
+        ctx.learners,
+        ctx.losses,
+        &device,
+    )
+    .with_context(|| format!("evaluating {name}"))?;
+    eprintln!(
+        "{prefix}success {}/{} ({:.1}%; paper {})",
+        summary.counts.success,
+        summary.counts.episodes,
+        100.0 * summary.success_rate,
+        cell.paper
+            .map_or_else(|| "n/a".into(), |p| format!("{p:.1}%"))
+    );
+    for (condition, c) in Condition::ALL[1..]
+        .iter()
+        .filter_map(|k| Some((k.name(), summary.condition(*k)?)))
+    {
+        eprintln!(
+            "{prefix}{condition}: {}/{} ({:.1}%)",
+            c.counts.success,
+            c.counts.episodes,
+            100.0 * c.success_rate
+        );
+    }
+    copy_outputs(out, name, &run_dir)?;
+    let result = CellResult {
+        scene: plan.scene.clone(),
+        row: plan.row.key.clone(),
+        label: plan.row.label.clone(),
+        status: "measured".into(),
+        success_percent: Some(100.0 * summary.success_rate),
+        counts: Some(summary.counts),
+        controls: summary.controls.clone(),
+        paper_percent: cell.paper,
+        iterations: Some(report.iterations),
+        selected: report.best.map(|b| (b.iteration, b.val_loss)),
+        seconds: Some(clock.elapsed().as_secs_f64()),
+        run_dir: Some(run_rel),
+        fingerprint: cell.fingerprint.clone(),
+        eval: Some(summary),
+    };
+    write_atomic(
+        &out_cell_path(out, name),
+        &serde_json::to_vec_pretty(&result)?,
+    )?;
+    Ok(result)
+}
+
+/// Copies a cell's learning curve to `OUT/curves/` and its rollout GIFs to `OUT/rollouts/`.
+fn copy_outputs(out: &Path, name: &str, run_dir: &Path) -> Result<()> {
+    let mut copies = vec![(
+        run_dir.join("learning_curve.png"),
+        out.join("curves").join(format!("{name}.png")),
+    )];
+    let eval_dir = run_dir.join("eval");
+    for entry in
+        std::fs::read_dir(&eval_dir).with_context(|| format!("reading {}", eval_dir.display()))?
+    {
+        let path = entry?.path();
+        if path.extension().is_some_and(|e| e == "gif") {
+            if let Some(file) = path.file_name() {
+                let dst = out
+                    .join("rollouts")
+                    .join(format!("{name}__{}", file.to_string_lossy()));
+                copies.push((path.clone(), dst));
+            }
+        }
+    }
+    for (src, dst) in copies {
+        if let Some(dir) = dst.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
+    }
+    Ok(())
+}
