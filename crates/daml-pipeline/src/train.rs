@@ -818,13 +818,14 @@ fn identification(
 /// The world and validation objects of closed-loop validation, when `config.rollouts` is on.
 fn closed_loop_validation(
     config: &TrainConfig,
+    dataset: &Dataset,
     data_dir: &Path,
     learner: &dyn MetaLearner,
 ) -> Result<Option<(ClosedLoop, Vec<TaskSpec>)>> {
     if config.rollouts.every == 0 {
         return Ok(None);
     }
-    let manifest = daml_data::Manifest::read(data_dir)?;
+    let manifest = dataset.manifest();
     let scene = SceneKind::parse(&manifest.scene).map_err(|e| {
         PipelineError::Config(format!(
             "rollouts: closed-loop validation needs a dataset recorded from the simulator ({}): {e}",
@@ -989,7 +990,7 @@ pub fn train<B: PatchBackend>(
     } else {
         None
     };
-    let closed_loop = closed_loop_validation(&config, data_dir, &*learner)?;
+    let closed_loop = closed_loop_validation(&config, &dataset, data_dir, &*learner)?;
     // Fixed training batches for the identification probe: validation-sized, no augmentation.
     let train_probe = {
         let mut c = config.sampler.clone();
