@@ -20,8 +20,8 @@ use crate::backend::{BackendKind, OnBackend};
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
     Smoke,
-    /// DAML (temporal loss) on pushing with its controls, in about 20 minutes: the README's
-    /// main command.
+    /// DAML (temporal loss) on pushing with its controls, in about 14 minutes on 2 cores: the
+    /// README's main command.
     Quick,
     /// The CPU reproduction (18-22 minutes per cell, pick-and-place longer, 6 DAML cells, on 2 cores).
     Cpu,
@@ -207,6 +207,17 @@ fn preset_train_config(
     Ok(plan.train.clone())
 }
 
+/// Where cells (`table1 --jobs N`) or the parts of a meta-batch (`task_threads`) already
+/// run side by side, one per core, the matrix products' own pool (sized on first use, still
+/// single-threaded here) must not spread each of them over all cores: with two parts on two
+/// cores it made the training loop 1.7 times slower (docs/PERFORMANCE.md). A value the user
+/// set is kept.
+fn one_matmul_thread_per_worker() {
+    if std::env::var_os("MATMUL_NUM_THREADS").is_none() {
+        std::env::set_var("MATMUL_NUM_THREADS", "1");
+    }
+}
+
 /// Runs `paper_repro train` on the chosen backend.
 pub fn run_train(a: TrainArgs) -> anyhow::Result<()> {
     a.backend.run(a)
@@ -230,6 +241,9 @@ impl OnBackend for TrainArgs {
         }
         if let Some(n) = a.iterations {
             config.iterations = n;
+        }
+        if config.daml.task_threads > 1 {
+            one_matmul_thread_per_worker();
         }
         let manifest = daml_data::Manifest::read(&a.data)?;
         if manifest.scene != a.scene {
@@ -391,11 +405,6 @@ impl OnBackend for Table1Args {
 }
 
 fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
-    if a.jobs > 1 && std::env::var_os("MATMUL_NUM_THREADS").is_none() {
-        // Each cell gets one core: the matrix products' own pool (sized on first use, still
-        // single-threaded here) must not spread every cell over all cores.
-        std::env::set_var("MATMUL_NUM_THREADS", "1");
-    }
     let mut config = match &a.config {
         Some(p) => Table1Config::from_file(p)?,
         None => Table1Config::preset(a.preset.name())?,
@@ -408,6 +417,13 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
     }
     if !a.scene.is_empty() {
         config = config.only_scenes(&a.scene)?;
+    }
+    let task_threads = config
+        .plan(&config.preset)?
+        .iter()
+        .any(|c| c.train.daml.task_threads > 1);
+    if a.jobs > 1 || task_threads {
+        one_matmul_thread_per_worker();
     }
     let out = a
         .out

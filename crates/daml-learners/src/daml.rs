@@ -66,6 +66,20 @@ pub struct DamlConfig {
     pub adam: AdamConfig,
     /// Seed of the parameter initialisation and of test-time action sampling.
     pub seed: u64,
+    /// Split each meta-batch into this many parts of consecutive tasks, computed side by
+    /// side on their own threads (one rayon thread each), and combine their meta-gradients
+    /// weighted by their task counts (default 1: the whole batch in one graph). The
+    /// gradient is the same up to the order of floating-point sums, so a run's bits depend
+    /// on this number, never on the machine's core count. One training run on 2 cores is
+    /// about twice as fast with 2 (docs/PERFORMANCE.md); cells run side by side
+    /// (`table1 --jobs 2`) gain nothing. Not in the paper. Left out of the serialised config
+    /// when 1, so the cache keys of runs made before the option existed stay valid.
+    #[serde(skip_serializing_if = "is_one")]
+    pub task_threads: usize,
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 impl Default for DamlConfig {
@@ -82,6 +96,7 @@ impl Default for DamlConfig {
             freeze_loss: false,
             adam: AdamConfig::default(),
             seed: 0,
+            task_threads: 1,
         }
     }
 }
@@ -107,6 +122,11 @@ impl DamlConfig {
                     "inner_grad_clip must be positive, got {c}"
                 )));
             }
+        }
+        if self.task_threads == 0 {
+            return Err(LearnerError::Config(
+                "task_threads must be at least 1, got 0".into(),
+            ));
         }
         if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
             return Err(LearnerError::Config(format!(
@@ -146,6 +166,48 @@ pub struct MetaGradients<B: Backend> {
     pub psi: Vec<Tensor<B, 2>>,
     /// d meta-loss / d alpha, when alpha is learned.
     pub inner_lr: Option<Tensor<B, 2>>,
+}
+
+/// The weighted sum of the meta-gradients and losses of the parts of one meta-batch (each
+/// loss is a mean over its part's tasks, so weights proportional to the task counts give the
+/// whole batch's mean).
+fn combine_meta_gradients<B: Backend>(
+    (first, w0): (MetaGradients<B>, f64),
+    rest: impl Iterator<Item = (MetaGradients<B>, f64)>,
+) -> MetaGradients<B> {
+    let weigh = |ts: Vec<Tensor<B, 2>>, w: f64| -> Vec<Tensor<B, 2>> {
+        ts.into_iter().map(|t| t.mul_scalar(w)).collect()
+    };
+    let add = |a: Vec<Tensor<B, 2>>, b: Vec<Tensor<B, 2>>| -> Vec<Tensor<B, 2>> {
+        a.into_iter().zip(b).map(|(x, y)| x + y).collect()
+    };
+    let mut stats = MetaStepStats {
+        meta_loss: first.stats.meta_loss * w0,
+        bc_loss: first.stats.bc_loss * w0,
+        aux_loss: first.stats.aux_loss * w0,
+        inner_loss: first.stats.inner_loss * w0,
+        grad_norm: None,
+    };
+    let mut theta = weigh(first.theta, w0);
+    let mut psi = weigh(first.psi, w0);
+    let mut inner_lr = first.inner_lr.map(|t| t.mul_scalar(w0));
+    for (part, w) in rest {
+        stats.meta_loss += part.stats.meta_loss * w;
+        stats.bc_loss += part.stats.bc_loss * w;
+        stats.aux_loss += part.stats.aux_loss * w;
+        stats.inner_loss += part.stats.inner_loss * w;
+        theta = add(theta, weigh(part.theta, w));
+        psi = add(psi, weigh(part.psi, w));
+        inner_lr = inner_lr
+            .zip(part.inner_lr)
+            .map(|(a, b)| a + b.mul_scalar(w));
+    }
+    MetaGradients {
+        stats,
+        theta,
+        psi,
+        inner_lr,
+    }
 }
 
 /// The DAML meta-learner over a base backend `B` (e.g. `NdArray`).
@@ -493,8 +555,69 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         Ok(())
     }
 
-    /// The meta-loss of a batch and its exact second-order gradients, without updating.
+    /// The meta-loss of a batch and its exact second-order gradients, without updating:
+    /// in one graph, or in [`DamlConfig::task_threads`] parts side by side.
     pub fn meta_gradients(&self, batch: &MetaBatch) -> daml_core::Result<MetaGradients<B>> {
+        let parts = self.config.task_threads.min(batch.tasks.len());
+        if parts <= 1 {
+            return self.meta_gradients_in_one_graph(batch);
+        }
+        self.check_batch(batch)?;
+        let n = batch.tasks.len();
+        let batches: Vec<MetaBatch> = (0..parts)
+            .map(|i| MetaBatch {
+                tasks: batch.tasks[i * n / parts..(i + 1) * n / parts].to_vec(),
+            })
+            .collect();
+        let results: Vec<daml_core::Result<MetaGradients<B>>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = batches
+                .iter()
+                .map(|part| scope.spawn(move || self.meta_gradients_on_one_thread(part)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(CoreError::Unsupported(
+                            "a meta-gradient thread panicked".into(),
+                        ))
+                    })
+                })
+                .collect()
+        });
+        let weights: Vec<f64> = batches
+            .iter()
+            .map(|b| b.tasks.len() as f64 / n as f64)
+            .collect();
+        let mut parts = results
+            .into_iter()
+            .collect::<daml_core::Result<Vec<_>>>()?
+            .into_iter()
+            .zip(weights);
+        let first = parts
+            .next()
+            .ok_or_else(|| CoreError::Unsupported("a split meta-batch without parts".into()))?;
+        Ok(combine_meta_gradients(first, parts))
+    }
+
+    /// [`Self::meta_gradients_in_one_graph`] inside a one-thread rayon pool, so parts running
+    /// side by side do not share the global pool.
+    fn meta_gradients_on_one_thread(
+        &self,
+        batch: &MetaBatch,
+    ) -> daml_core::Result<MetaGradients<B>> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| CoreError::Unsupported(format!("building a rayon pool: {e}")))?;
+        pool.install(|| self.meta_gradients_in_one_graph(batch))
+    }
+
+    /// The meta-loss of a batch and its exact second-order gradients, in one graph.
+    fn meta_gradients_in_one_graph(
+        &self,
+        batch: &MetaBatch,
+    ) -> daml_core::Result<MetaGradients<B>> {
         self.check_batch(batch)?;
         let tracked: Vec<Tensor<Inner<B>, 2>> = self
             .params

@@ -33,14 +33,17 @@ use burn_tensor::backend::Backend;
 use daml_core::Policy;
 
 /// A policy usable at every autodiff level the meta-learner needs; implemented
-/// automatically for any policy written generically over the backend.
+/// automatically for any policy written generically over the backend. `Send + Sync`
+/// because the parts of a meta-batch may be computed on several threads at once
+/// ([`DamlConfig::task_threads`]); a policy is its architecture (the parameters are passed
+/// in), so plain data satisfies it.
 pub trait NestedPolicy<B: Backend>:
-    Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone
+    Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone + Send + Sync
 {
 }
 
 impl<B: Backend, T> NestedPolicy<B> for T where
-    T: Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone
+    T: Policy<B> + Policy<Autodiff<B>> + Policy<Autodiff<Autodiff<B>>> + Clone + Send + Sync
 {
 }
 

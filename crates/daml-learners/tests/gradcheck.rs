@@ -125,3 +125,65 @@ fn linear_loss_k1_matches_finite_differences() {
 fn linear_loss_k2_matches_finite_differences() {
     check("linear", 2);
 }
+
+/// Flattens theta, psi and alpha's meta-gradients.
+fn flat(g: &daml_learners::MetaGradients<B>) -> Vec<f64> {
+    g.theta
+        .iter()
+        .chain(&g.psi)
+        .chain(&g.inner_lr)
+        .flat_map(|t| t.clone().into_data().to_vec::<f64>().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_meta_batch_split_over_threads_has_the_whole_batchs_gradient() {
+    let device = Default::default();
+    // Five tasks: parts of two and three tasks, so the weights are not equal.
+    let batch = dummy_meta_batch(5, 4, 6, 2, 2, 13);
+    let whole_config = DamlConfig {
+        learn_inner_lr: true,
+        ..tiny_config("temporal", 1)
+    };
+    let whole = Daml::<B>::new(whole_config.clone(), &device)
+        .unwrap()
+        .meta_gradients(&batch)
+        .unwrap();
+    for threads in [2, 3, 8] {
+        let split = Daml::<B>::new(
+            DamlConfig {
+                task_threads: threads,
+                ..whole_config.clone()
+            },
+            &device,
+        )
+        .unwrap();
+        let a = split.meta_gradients(&batch).unwrap();
+        let (ga, gw) = (flat(&a), flat(&whole));
+        assert_eq!(ga.len(), gw.len());
+        let scale = gw.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(scale > 0.0);
+        for (i, (x, y)) in ga.iter().zip(&gw).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-12 * scale.max(1.0),
+                "{threads} threads, gradient {i}: {x} vs {y}"
+            );
+        }
+        for (x, y) in [
+            (a.stats.meta_loss, whole.stats.meta_loss),
+            (a.stats.bc_loss, whole.stats.bc_loss),
+            (a.stats.aux_loss, whole.stats.aux_loss),
+            (a.stats.inner_loss, whole.stats.inner_loss),
+        ] {
+            assert!((x - y).abs() <= 1e-12 * y.abs().max(1.0), "{x} vs {y}");
+        }
+        // Repeatable bit for bit.
+        let b = split.meta_gradients(&batch).unwrap();
+        assert_eq!(flat(&a), flat(&b));
+    }
+    let zero = DamlConfig {
+        task_threads: 0,
+        ..whole_config
+    };
+    assert!(Daml::<B>::new(zero, &device).is_err());
+}

@@ -1,17 +1,35 @@
 //! Writes the human-arm URDF for the default dimensions (or for the `key = value` lines of
-//! a file given as the second argument) to the path given as the first argument:
-//! `cargo run -p daml-robots --example write_human_urdf -- robots/human/human_arm.urdf`.
+//! a file given as the second argument) to the path given as the first argument. With
+//! `--portable` it writes the variant without `<capsule>` geometry, for URDF tools:
+//!
+//! `cargo run -p daml-robots --example write_human_urdf -- robots/human/human_arm.urdf`
+//!
+//! `cargo run -p daml-robots --example write_human_urdf -- --portable robots/human/human_arm_portable.urdf`
+
+const USAGE: &str = "usage: write_human_urdf [--portable] OUT.urdf [DIMS.txt]";
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
-    let out = args
-        .next()
-        .ok_or("usage: write_human_urdf OUT.urdf [DIMS.txt]")?;
-    let dims = match args.next() {
-        Some(path) => parse_dims(&std::fs::read_to_string(&path)?)?,
+    let (flags, mut args): (Vec<String>, Vec<String>) =
+        std::env::args().skip(1).partition(|a| a.starts_with("--"));
+    let portable = match flags.as_slice() {
+        [] => false,
+        [f] if f == "--portable" => true,
+        _ => return Err(format!("unknown flags {flags:?}; {USAGE}").into()),
+    };
+    if args.is_empty() || args.len() > 2 {
+        return Err(USAGE.into());
+    }
+    let dims = match args.get(1) {
+        Some(path) => parse_dims(&std::fs::read_to_string(path)?)?,
         None => daml_robots::HumanArmDims::default(),
     };
-    std::fs::write(&out, daml_robots::human_arm_urdf(&dims)?)?;
+    let out = args.swap_remove(0);
+    let urdf = if portable {
+        daml_robots::human_arm_urdf_portable(&dims)?
+    } else {
+        daml_robots::human_arm_urdf(&dims)?
+    };
+    std::fs::write(&out, urdf)?;
     println!("wrote {out}");
     Ok(())
 }

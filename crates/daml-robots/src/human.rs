@@ -1,6 +1,9 @@
 //! A parameterised human arm: shoulder (3 joints), elbow, forearm roll, wrist (2 joints) and a
 //! hand whose fingers curl to grasp. [`human_arm_urdf`] writes the URDF for given dimensions
-//! and colours; `robots/human/human_arm.urdf` is its output for [`HumanArmDims::default`].
+//! and colours; `robots/human/human_arm.urdf` is its output for [`HumanArmDims::default`], and
+//! it is what the simulation loads. [`human_arm_urdf_portable`] writes the same arm with each
+//! `<capsule>` drawn as a `<cylinder>` and two `<sphere>`s, for URDF tools that have no capsule
+//! (`robots/human/human_arm_portable.urdf`).
 
 use serde::{Deserialize, Serialize};
 
@@ -94,8 +97,36 @@ pub const HUMAN_TOOL_LINK: &str = "palm_center";
 /// Home configuration of the human arm: upper arm pointing forward and down, elbow bent.
 pub const HUMAN_HOME: [f64; 7] = [0.0, 0.6, 0.0, -1.0, 0.0, 0.4, 0.0];
 
+/// How the upper arm and forearm are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LimbGeometry {
+    /// One `<capsule>` per limb (what the simulation loads).
+    Capsule,
+    /// A `<cylinder>` of the capsule's radius and length plus a `<sphere>` of the same radius
+    /// at each end of it, as three `<visual>`s of the limb's link.
+    CylinderAndSpheres,
+}
+
 /// URDF text of a human arm with these dimensions.
+///
+/// The upper arm and forearm are `<capsule>`s. This is the arm the simulation builds
+/// ([`human_arm`]); for tools that reject capsules use [`human_arm_urdf_portable`].
 pub fn human_arm_urdf(d: &HumanArmDims) -> Result<String> {
+    write_human_arm_urdf(d, LimbGeometry::Capsule)
+}
+
+/// URDF text of the same arm as [`human_arm_urdf`] with no `<capsule>` in it, for URDF tools
+/// that do not know capsules (urdfdom before 5.1, RViz, yourdfpy).
+///
+/// Each capsule becomes a `<cylinder>` with the capsule's radius, length and origin plus two
+/// `<sphere>`s of that radius centred on the cylinder's end faces, so the three visuals cover
+/// exactly the capsule. Joints, links, materials and every other visual are the same as in
+/// [`human_arm_urdf`]. The simulation never loads this variant.
+pub fn human_arm_urdf_portable(d: &HumanArmDims) -> Result<String> {
+    write_human_arm_urdf(d, LimbGeometry::CylinderAndSpheres)
+}
+
+fn write_human_arm_urdf(d: &HumanArmDims, limbs: LimbGeometry) -> Result<String> {
     d.validate()?;
     let rgba = |c: [f32; 3]| format!("{:.4} {:.4} {:.4} 1", c[0], c[1], c[2]);
     let palm = d.palm_length();
@@ -120,8 +151,32 @@ pub fn human_arm_urdf(d: &HumanArmDims) -> Result<String> {
         )
     };
     let along_x = "0 1.5707963268 0";
+    // A limb along the link's x axis from the origin to `length`, drawn in the sleeve colour.
+    let limb = |length: f64, radius: f64| match limbs {
+        LimbGeometry::Capsule => visual(
+            [length / 2.0, 0.0, 0.0],
+            along_x,
+            format!("<capsule radius=\"{radius:.4}\" length=\"{length:.4}\"/>"),
+            "sleeve",
+        ),
+        LimbGeometry::CylinderAndSpheres => {
+            let sphere = || format!("<sphere radius=\"{radius:.4}\"/>");
+            let mut v = visual(
+                [length / 2.0, 0.0, 0.0],
+                along_x,
+                format!("<cylinder radius=\"{radius:.4}\" length=\"{length:.4}\"/>"),
+                "sleeve",
+            );
+            v.push_str(&visual([0.0; 3], "0 0 0", sphere(), "sleeve"));
+            v.push_str(&visual([length, 0.0, 0.0], "0 0 0", sphere(), "sleeve"));
+            v
+        }
+    };
     let mut s = String::new();
-    s.push_str("<?xml version=\"1.0\"?>\n<!-- Human arm written by daml_robots::human_arm_urdf; see robots/human/README.md. -->\n<robot name=\"human\">\n");
+    s.push_str(match limbs {
+        LimbGeometry::Capsule => "<?xml version=\"1.0\"?>\n<!-- Human arm written by daml_robots::human_arm_urdf; see robots/human/README.md. -->\n<robot name=\"human\">\n",
+        LimbGeometry::CylinderAndSpheres => "<?xml version=\"1.0\"?>\n<!-- Portable human arm written by daml_robots::human_arm_urdf_portable (each capsule of human_arm.urdf as a cylinder and two spheres); see robots/human/README.md. -->\n<robot name=\"human\">\n",
+    });
     s.push_str(&format!(
         "  <material name=\"skin\"><color rgba=\"{}\"/></material>\n",
         rgba(d.skin_rgb)
@@ -168,14 +223,7 @@ pub fn human_arm_urdf(d: &HumanArmDims) -> Result<String> {
         -1.6,
         1.6,
     ));
-    let ua = format!(
-        "<capsule radius=\"{:.4}\" length=\"{:.4}\"/>",
-        d.upper_arm_radius, d.upper_arm
-    );
-    s.push_str(&link(
-        "upper_arm",
-        &visual([d.upper_arm / 2.0, 0.0, 0.0], along_x, ua, "sleeve"),
-    ));
+    s.push_str(&link("upper_arm", &limb(d.upper_arm, d.upper_arm_radius)));
     s.push_str(&joint(
         "elbow",
         "upper_arm",
@@ -195,14 +243,7 @@ pub fn human_arm_urdf(d: &HumanArmDims) -> Result<String> {
         -1.5,
         1.5,
     ));
-    let fa = format!(
-        "<capsule radius=\"{:.4}\" length=\"{:.4}\"/>",
-        d.forearm_radius, d.forearm
-    );
-    s.push_str(&link(
-        "forearm",
-        &visual([d.forearm / 2.0, 0.0, 0.0], along_x, fa, "sleeve"),
-    ));
+    s.push_str(&link("forearm", &limb(d.forearm, d.forearm_radius)));
     s.push_str(&joint(
         "wrist_pitch",
         "forearm",

@@ -22,6 +22,7 @@ pub use control::{pose_error_twist, resolved_rate_step, solve_ik, IkOptions, IkS
 pub use error::{Result, RobotError};
 pub use geometry::{Geometry, LinkShape};
 pub use human::{
-    human_arm, human_arm_urdf, HumanArmDims, HUMAN_BASE_LINK, HUMAN_HOME, HUMAN_TOOL_LINK,
+    human_arm, human_arm_urdf, human_arm_urdf_portable, HumanArmDims, HUMAN_BASE_LINK, HUMAN_HOME,
+    HUMAN_TOOL_LINK,
 };
 pub use presets::{pr2, robot_by_name, robot_from_file, sawyer, ROBOT_NAMES};

@@ -116,14 +116,22 @@ fn impossible_human_dimensions_are_rejected() {
 }
 
 #[test]
-fn the_default_human_urdf_file_is_the_generators_output() {
-    let file = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../robots/human/human_arm.urdf"
-    ))
-    .unwrap();
+fn the_default_human_urdf_files_are_the_generators_output() {
+    let read = |name: &str| {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../robots/human")
+            .join(name);
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    };
+    let dims = HumanArmDims::default();
     assert_eq!(
-        file,
-        daml_robots::human_arm_urdf(&HumanArmDims::default()).unwrap()
+        read("human_arm.urdf"),
+        daml_robots::human_arm_urdf(&dims).unwrap(),
+        "regenerate with: cargo run -p daml-robots --example write_human_urdf -- robots/human/human_arm.urdf"
+    );
+    assert_eq!(
+        read("human_arm_portable.urdf"),
+        daml_robots::human_arm_urdf_portable(&dims).unwrap(),
+        "regenerate with: cargo run -p daml-robots --example write_human_urdf -- --portable robots/human/human_arm_portable.urdf"
     );
 }

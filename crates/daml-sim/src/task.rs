@@ -87,10 +87,18 @@ impl SceneKind {
     }
 
     /// Dimension of the robot state: the 9-D gripper points; sim-push adds 7 joint angles
-    /// and 7 joint velocities in front (23).
+    /// and 7 joint velocities in front (23), and pick-and-place the gripper's opening behind
+    /// (10).
+    ///
+    /// The paper's state is "the robot's body configuration, such as joint angles"; the
+    /// gripper's finger joint is part of it. Pick-and-place needs it: above the item the
+    /// expert descends with the gripper open and lifts with it closed, at the same positions,
+    /// so a policy that sees only the gripper points (the fingers are a pixel or two at
+    /// 64x64) is taught both and averages them.
     pub fn state_dim(self) -> usize {
         match self {
             SceneKind::SimPush => 23,
+            SceneKind::PickPlace => 10,
             _ => 9,
         }
     }

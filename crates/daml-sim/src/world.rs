@@ -36,6 +36,9 @@ pub const SIM_PUSH_GOAL_STEPS: usize = 10;
 pub const CHOSEN_DISPLACEMENT: f64 = 0.01;
 /// An object whose centre is this far below the table top has fallen off the table.
 pub const FELL_OFF_DEPTH: f64 = 0.05;
+/// Pick-and-place: the grip point must be this close to the item's centre for the closing
+/// fingers to catch it.
+pub const GRASP_RADIUS: f64 = 0.035;
 
 /// Who acts.
 #[derive(Debug, Clone)]
@@ -112,6 +115,8 @@ pub struct World {
     pub(crate) steps_in_goal: usize,
     pub(crate) contact_pose: Option<[f32; 9]>,
     pub(crate) last_gripper_close: bool,
+    /// Whether the gripper was ever commanded closed (pick-and-place's failure split).
+    pub(crate) ever_closed: bool,
     pub(crate) seed: u64,
     /// The tool orientation the scene starts with (pointing down at the table).
     pub(crate) down: [[f64; 3]; 3],
@@ -426,6 +431,7 @@ impl World {
             steps_in_goal: 0,
             contact_pose: None,
             last_gripper_close: scene == SceneKind::Placing,
+            ever_closed: false,
             seed,
             down: rotation,
         };
@@ -595,6 +601,9 @@ impl World {
             s.extend(self.actor.qdot.iter().map(|v| *v as f32));
         }
         s.extend_from_slice(&self.gripper_points()?);
+        if self.scene == SceneKind::PickPlace {
+            s.push(self.actor.opening as f32);
+        }
         if s.len() != dim {
             return Err(SimError::Unsupported(format!(
                 "{} has {} joints; sim-push needs 7",
@@ -852,6 +861,7 @@ impl World {
         let sub_dt = dt / self.config.substeps as f64;
         for pose in &poses {
             self.actor.update_opening(sub_dt, &mut self.phys);
+            self.grasp_if_between_fingers()?;
             let rp = to_rapier(pose);
             if let Some(b) = self.phys.bodies.get_mut(self.actor.body) {
                 b.set_next_kinematic_position(rp);
@@ -879,14 +889,9 @@ impl World {
         let was = self.last_gripper_close;
         self.last_gripper_close = close;
         self.actor.opening_target = if close { 0.0 } else { 1.0 };
-        if close && !was && self.held.is_none() && self.scene == SceneKind::PickPlace {
-            // Grasp if the item is between the fingers.
-            let tool = self.actor.tool_pose()?;
-            let grip = self.actor.grip_point(&tool);
-            let d = crate::math::norm(crate::math::sub(self.object_pose(0).translation, grip));
-            if d < 0.035 {
-                self.grasp(0, false)?;
-            }
+        if close && !was {
+            self.ever_closed = true;
+            self.grasp_if_between_fingers()?;
         }
         if !close && was {
             if let Some((i, _)) = self.held.take() {
@@ -907,6 +912,38 @@ impl World {
         Ok(())
     }
 
+    /// Pick-and-place: grasps the item if it is between the closing fingers, that is while the
+    /// gripper is commanded closed, its fingers are still wider apart than the item, and the
+    /// item's centre is within [`GRASP_RADIUS`] of the grip point. Checked when the close
+    /// command comes and at every physics substep after it, so a gripper that closes while
+    /// still descending onto the item catches it, as a real one would (the fingers take about
+    /// half a second to close).
+    fn grasp_if_between_fingers(&mut self) -> Result<()> {
+        if self.scene != SceneKind::PickPlace
+            || self.held.is_some()
+            || !self.last_gripper_close
+            || self.actor.opening <= self.grasp_opening(0)
+        {
+            return Ok(());
+        }
+        let tool = self.actor.tool_pose()?;
+        let grip = self.actor.grip_point(&tool);
+        let d = crate::math::norm(crate::math::sub(self.object_pose(0).translation, grip));
+        if d < GRASP_RADIUS {
+            self.grasp(0, false)?;
+        }
+        Ok(())
+    }
+
+    /// The finger opening at which the fingers touch object `i` (the human hand: a fixed one).
+    fn grasp_opening(&self, i: usize) -> f64 {
+        if self.is_human() {
+            0.35
+        } else {
+            (self.objects[i].spec.shape.footprint_radius() / 0.06).clamp(0.1, 0.9)
+        }
+    }
+
     /// Attaches object `i` to the tool. With `place`, first puts it between the fingers.
     fn grasp(&mut self, i: usize, place: bool) -> Result<()> {
         let tool = self.actor.tool_pose()?;
@@ -922,11 +959,7 @@ impl World {
             b.set_position(to_rapier(&tool.compose(&offset)), true);
         }
         // Fingers stop at the object's width.
-        self.actor.opening_min = if self.is_human() {
-            0.35
-        } else {
-            (self.objects[i].spec.shape.footprint_radius() / 0.06).clamp(0.1, 0.9)
-        };
+        self.actor.opening_min = self.grasp_opening(i);
         self.actor.opening = self.actor.opening.max(self.actor.opening_min);
         self.held = Some((i, offset));
         if self.contact_pose.is_none() && !place {
@@ -1060,6 +1093,13 @@ impl World {
                         OutcomeKind::ControlFailure,
                         if self.held.is_some() {
                             "object still held".into()
+                        } else if self.scene == SceneKind::PickPlace && self.contact_pose.is_none()
+                        {
+                            if self.ever_closed {
+                                "object never picked up: the gripper closed away from it".into()
+                            } else {
+                                "object never picked up: the gripper never closed".into()
+                            }
                         } else {
                             "object missed the containers".into()
                         },
@@ -1127,6 +1167,66 @@ mod tests {
         pose.translation = [pose.translation[0], pose.translation[1] - 3.0, -1.5];
         let body = world.objects[i].body;
         world.phys.bodies[body].set_position(to_rapier(&pose), true);
+    }
+
+    fn pick_place_world() -> World {
+        let task = sample_task(SceneKind::PickPlace, ObjectSet::PickPlace, Split::Test, 4).unwrap();
+        let robot = ActorSpec::Robot {
+            name: "pr2".into(),
+            arm: None,
+        };
+        World::new(&task, Domain::Robot, robot, &SimConfig::default(), 4).unwrap()
+    }
+
+    /// Steers the grip point to `goal` (gripper command `close`) for at most `steps` steps or
+    /// until it is within 5 mm; returns whether the item is held afterwards.
+    fn steer_grip(world: &mut World, goal: [f64; 3], close: bool, steps: usize) -> bool {
+        for _ in 0..steps {
+            let tool = world.tool_pose().unwrap();
+            let e = crate::math::sub(goal, world.actor.grip_point(&tool));
+            if crate::math::norm(e) < 0.005 {
+                break;
+            }
+            let twist = Twist {
+                linear: crate::math::scale(e, 3.0),
+                angular: [0.0; 3],
+            };
+            world.step_twist(&twist, Some(close)).unwrap();
+        }
+        world.held.is_some()
+    }
+
+    #[test]
+    fn closing_fingers_catch_the_item_on_the_way_down_but_not_from_far_above() {
+        // The gripper closes 5 cm above the item and keeps descending: the fingers are still
+        // open when the grip point reaches it, so they catch it (the old rule, which checked
+        // only at the close command, missed it).
+        let mut w = pick_place_world();
+        let item = w.object_pose(0).translation;
+        let grip_z = item[2].max(0.03);
+        let above = [item[0], item[1], grip_z + 0.05];
+        assert!(!steer_grip(&mut w, above, false, 40));
+        assert!(steer_grip(&mut w, [item[0], item[1], grip_z], true, 10));
+        assert!(w.contact_pose().is_some());
+
+        // Closed 15 cm above it, the fingers shut before the item is between them.
+        let mut w = pick_place_world();
+        let item = w.object_pose(0).translation;
+        let high = [item[0], item[1], grip_z + 0.15];
+        assert!(!steer_grip(&mut w, high, false, 40));
+        assert!(!steer_grip(&mut w, high, true, 8));
+        assert!(!steer_grip(&mut w, [item[0], item[1], grip_z], true, 20));
+        w.track().unwrap();
+        assert_eq!(
+            w.outcome().reason,
+            "object never picked up: the gripper closed away from it"
+        );
+        let mut w = pick_place_world();
+        w.track().unwrap();
+        assert_eq!(
+            w.outcome().reason,
+            "object never picked up: the gripper never closed"
+        );
     }
 
     #[test]

@@ -421,7 +421,7 @@ fn policy_rollouts_take_a_controller() {
         ) -> daml_core::Result<Action> {
             assert_eq!(rgb.len(), 3 * 64 * 64);
             assert!(depth.is_some());
-            assert_eq!(state.len(), 9);
+            assert_eq!(state.len(), 10);
             Ok(Action {
                 command: vec![0.0, 0.0, 0.05, 0.0, 0.0, 0.0],
                 gripper_close: Some(false),
