@@ -922,7 +922,7 @@ mod tests {
     }
 
     #[test]
-    fn the_quick_cell_is_the_cpu_pushing_temporal_cell() {
+    fn the_quick_cell_is_the_cpu_pushing_temporal_cell_shortened_on_two_cores() {
         let cell = |preset: &str| {
             Table1Config::preset(preset)
                 .unwrap()
@@ -932,8 +932,18 @@ mod tests {
                 .find(|p| p.scene == "pushing" && p.row.key == "daml-temporal")
                 .unwrap()
         };
-        // Same plan, so a cpu table run into the quick run's directory reuses the cell.
-        assert_eq!(cell("quick"), cell("cpu"));
+        // The cpu cell with 3,000 iterations instead of 4,000 and the meta-batch in two
+        // parts (README: the quick preset fits in 15 minutes on 2 cores); nothing else differs.
+        let quick = cell("quick");
+        let mut cpu = cell("cpu");
+        assert_ne!(quick, cpu);
+        assert_eq!(
+            (quick.train.iterations, quick.train.daml.task_threads),
+            (3000, 2)
+        );
+        cpu.train.iterations = 3000;
+        cpu.train.daml.task_threads = 2;
+        assert_eq!(quick, cpu);
     }
 
     #[test]
