@@ -1149,16 +1149,22 @@ fn clamp_norm(v: &mut [f64; 3], max: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::objects::{ObjectSet, Split};
+    use crate::objects::Split;
     use crate::task::sample_task;
 
-    fn pushing_world() -> World {
-        let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Test, 3).unwrap();
+    /// The PR2 in a held-out task of `scene` (its default object set), task and world seeded
+    /// with `seed`.
+    fn robot_world(scene: SceneKind, seed: u64) -> World {
+        let task = sample_task(scene, scene.default_object_set(), Split::Test, seed).unwrap();
         let robot = ActorSpec::Robot {
             name: "pr2".into(),
             arm: None,
         };
-        World::new(&task, Domain::Robot, robot, &SimConfig::default(), 3).unwrap()
+        World::new(&task, Domain::Robot, robot, &SimConfig::default(), seed).unwrap()
+    }
+
+    fn pushing_world() -> World {
+        robot_world(SceneKind::Pushing, 3)
     }
 
     /// Puts object `i` below the table, as if it had been pushed off.
@@ -1170,12 +1176,7 @@ mod tests {
     }
 
     fn pick_place_world() -> World {
-        let task = sample_task(SceneKind::PickPlace, ObjectSet::PickPlace, Split::Test, 4).unwrap();
-        let robot = ActorSpec::Robot {
-            name: "pr2".into(),
-            arm: None,
-        };
-        World::new(&task, Domain::Robot, robot, &SimConfig::default(), 4).unwrap()
+        robot_world(SceneKind::PickPlace, 4)
     }
 
     /// Steers the grip point to `goal` (gripper command `close`) for at most `steps` steps or
