@@ -21,34 +21,34 @@ pub struct BenchArgs {
 enum BenchWhat {
     /// One full DAML meta-training step (inner step, second-order outer gradient, Adam)
     /// on the shapes of `shared/reference/daml_ref_jax.py`; prints one JSON line.
-    MetaStep {
-        /// Size preset: `small` is the reference's computation (4 tasks x 20 frames); `paper`
-        /// the DAML temporal pushing cell of Table 1's paper preset (5 conv layers of 64
-        /// filters on 90x100 images, 5 inner steps, 20-mode mixture head, gripper and
-        /// contact-pose heads; 10 tasks x 40 frames).
-        #[arg(long, default_value = "small")]
-        preset: String,
-        /// Timed steps (after two warm-up steps).
-        #[arg(long, default_value_t = 20)]
-        steps: usize,
-        /// Tasks per meta-batch (default: the preset's).
-        #[arg(long)]
-        tasks: Option<usize>,
-        /// Frames per demo (default: the preset's).
-        #[arg(long)]
-        frames: Option<usize>,
-        /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
-        #[arg(long, value_enum, default_value = "ndarray")]
-        backend: BackendKind,
-    },
+    MetaStep(MetaStep),
 }
 
 /// The meta-step benchmark's settings, run on the chosen backend.
+#[derive(Debug, clap::Args)]
 struct MetaStep {
+    /// Size preset: `small` is the reference's computation (4 tasks x 20 frames); `paper`
+    /// the DAML temporal pushing cell of Table 1's paper preset (5 conv layers of 64
+    /// filters on 90x100 images, 5 inner steps, 20-mode mixture head, gripper and
+    /// contact-pose heads; 10 tasks x 40 frames).
+    #[arg(long, default_value = "small")]
     preset: String,
+    /// Timed steps (after two warm-up steps).
+    #[arg(long, default_value_t = 20)]
     steps: usize,
+    /// Tasks per meta-batch (default: the preset's).
+    #[arg(long)]
     tasks: Option<usize>,
+    /// Frames per demo (default: the preset's).
+    #[arg(long)]
     frames: Option<usize>,
+    /// Split each meta-batch into this many parts on as many threads
+    /// (`DamlConfig::task_threads`; default 1). Above 1, matrixmultiply keeps to one
+    /// thread per part (`MATMUL_NUM_THREADS=1` unless set), as in `train` and `table1`.
+    #[arg(long, default_value_t = 1)]
+    task_threads: usize,
+    /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
+    #[arg(long, value_enum, default_value = "ndarray")]
     backend: BackendKind,
 }
 
@@ -63,19 +63,12 @@ impl OnBackend for MetaStep {
 /// Runs the benchmark.
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.what {
-        BenchWhat::MetaStep {
-            preset,
-            steps,
-            tasks,
-            frames,
-            backend,
-        } => backend.run(MetaStep {
-            preset,
-            steps,
-            tasks,
-            frames,
-            backend,
-        }),
+        BenchWhat::MetaStep(m) => {
+            if m.task_threads > 1 {
+                crate::run_cmd::one_matmul_thread_per_worker();
+            }
+            m.backend.run(m)
+        }
     }
 }
 
@@ -133,7 +126,8 @@ fn bench_setup(
 
 fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
     let (preset, steps) = (m.preset.as_str(), m.steps);
-    let (config, shape) = bench_setup(preset, m.tasks, m.frames)?;
+    let (mut config, shape) = bench_setup(preset, m.tasks, m.frames)?;
+    config.task_threads = m.task_threads;
     let (tasks, frames) = (shape.tasks, shape.frames);
     if steps == 0 || tasks == 0 || frames == 0 {
         bail!("--steps, --tasks and --frames must be positive");
@@ -168,6 +162,7 @@ fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
         "inner_steps": config.inner_steps,
         "steps": steps,
         "threads": rayon::current_num_threads(),
+        "task_threads": config.task_threads,
         "ms_per_step_median": (median * 10.0).round() / 10.0,
         "ms_min": (sorted[0] * 10.0).round() / 10.0,
         "loss": loss,

@@ -15,7 +15,7 @@ use daml_data::{
     RandomSource, RandomSourceConfig, TaskLimits,
 };
 use daml_render::Resolution;
-use daml_sim::{SceneKind, SimConfig, SimSource, SimSourceConfig};
+use daml_sim::{SceneKind, SimConfig, SimSource, SimSourceConfig, TrainingTasks};
 use rayon::prelude::*;
 
 /// Arguments of `paper_repro data`.
@@ -89,6 +89,13 @@ enum DataPreset {
     Paper,
 }
 
+/// [`TrainingTasks`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TrainingTasksArg {
+    PerTarget,
+    RoleRotations,
+}
+
 #[derive(Debug, Args)]
 struct GenerateArgs {
     /// Scene of every task.
@@ -121,6 +128,11 @@ struct GenerateArgs {
     /// Base seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// How the sim source draws the training tasks: per-target (one task per training
+    /// object, its distractors drawn for it) or role-rotations (the objects in groups, each
+    /// member the target of one task of its group: mutually exclusive tasks).
+    #[arg(long, value_enum, default_value = "per-target")]
+    training_tasks: TrainingTasksArg,
     /// Image size WIDTHxHEIGHT (default: the preset's; the paper preset uses the paper's
     /// 100x90 pushing/placing, 110x90 pick-place, 100x100 Sawyer, 125x125 sim-push).
     #[arg(long)]
@@ -244,6 +256,10 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
                 robot: robot.into(),
                 sim,
                 human_domains: Some(domains.clone()),
+                training_tasks: match a.training_tasks {
+                    TrainingTasksArg::PerTarget => TrainingTasks::PerTarget,
+                    TrainingTasksArg::RoleRotations => TrainingTasks::RoleRotations,
+                },
                 ..Default::default()
             })?)
         }

@@ -20,7 +20,7 @@ use crate::backend::{BackendKind, OnBackend};
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
     Smoke,
-    /// DAML (temporal loss) on pushing with its controls, in about 14 minutes on 2 cores: the
+    /// DAML (temporal loss) on pushing with its controls, in 11-14 minutes on 2 cores: the
     /// README's main command.
     Quick,
     /// The CPU reproduction (18-22 minutes per cell, pick-and-place longer, 6 DAML cells, on 2 cores).
@@ -212,7 +212,7 @@ fn preset_train_config(
 /// single-threaded here) must not spread each of them over all cores: with two parts on two
 /// cores it made the training loop 1.7 times slower (docs/PERFORMANCE.md). A value the user
 /// set is kept.
-fn one_matmul_thread_per_worker() {
+pub(crate) fn one_matmul_thread_per_worker() {
     if std::env::var_os("MATMUL_NUM_THREADS").is_none() {
         std::env::set_var("MATMUL_NUM_THREADS", "1");
     }

@@ -72,6 +72,6 @@ pub use record::{
     record_human_demo, record_robot_demo, record_robot_demo_in, rollout, run_expert, Controller,
     PolicyController, RobotDemoKind, Rollout,
 };
-pub use source::{SimSource, SimSourceConfig};
+pub use source::{SimSource, SimSourceConfig, TrainingTasks};
 pub use task::{sample_task, SceneKind, TaskSpec};
 pub use world::{ActorSpec, Observation, World};

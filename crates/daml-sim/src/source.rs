@@ -5,6 +5,8 @@
 //!   pick-place) of each split, in library order. The distractors (and the held or picked
 //!   item) are drawn from the same split, deterministically from the target id, so a task's
 //!   objects never leak across splits and the task list does not depend on the seed.
+//!   With [`TrainingTasks::RoleRotations`] the training tasks come instead in groups that
+//!   share their objects, each member the target of one task of its group.
 //! * **Demonstrators**: human demo `i` of a task is shown by demonstrator
 //!   `pool[(i + target) % pool.len()]` of the split's pool (training and validation share
 //!   the training pool; held-out tasks use the evaluation demonstrators only).
@@ -50,6 +52,37 @@ pub struct SimSourceConfig {
     pub human_domains: Option<Vec<DataDomain>>,
     /// Attempts per demo before a failing episode is reported (default 8).
     pub max_attempts: u32,
+    /// How the meta-training tasks are drawn (default [`TrainingTasks::PerTarget`]).
+    /// Validation and held-out tasks are always one per target.
+    #[serde(skip_serializing_if = "TrainingTasks::is_per_target")]
+    pub training_tasks: TrainingTasks,
+}
+
+/// How the meta-training tasks of a [`SimSource`] are drawn from the training objects.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrainingTasks {
+    /// One task per training object as the target, with its own distractors (and item)
+    /// drawn for it: a scene's set of objects then tells its task apart from every other
+    /// training task, so a policy can learn which object to go for from the scene alone.
+    #[default]
+    PerTarget,
+    /// The training objects in groups of a task's size (2 for pushing, 3 for placing and
+    /// pick-and-place; hues apart as in [`MIN_TASK_HUE_DISTANCE`]), and one task per member
+    /// of each group as the target, the others as distractors, with one item for the whole
+    /// group. Every scene is then shown with each of its objects as the target, so only the
+    /// demo tells the tasks apart: the tasks are mutually exclusive (Yin et al., ICLR 2020,
+    /// "Meta-learning without memorization"). About as many tasks as objects; the one or two
+    /// objects left over after the last full group are not used.
+    RoleRotations,
+}
+
+impl TrainingTasks {
+    /// Whether this is the default (left out of serialised settings, so dataset hashes of
+    /// settings made before the option existed stay valid).
+    pub fn is_per_target(&self) -> bool {
+        *self == TrainingTasks::PerTarget
+    }
 }
 
 impl Default for SimSourceConfig {
@@ -61,6 +94,7 @@ impl Default for SimSourceConfig {
             sim: SimConfig::default(),
             human_domains: None,
             max_attempts: 8,
+            training_tasks: TrainingTasks::PerTarget,
         }
     }
 }
@@ -152,6 +186,9 @@ impl SimSource {
         } else {
             Vec::new()
         };
+        if split == Split::Train && self.config.training_tasks == TrainingTasks::RoleRotations {
+            return Ok(self.role_rotation_tasks(&ids, need));
+        }
         Ok(ids
             .iter()
             .map(|&target| {
@@ -176,6 +213,41 @@ impl SimSource {
                 }
             })
             .collect())
+    }
+
+    /// [`TrainingTasks::RoleRotations`]: groups of `need` ids (library order for each
+    /// group's first member, its partners drawn from the ids not yet grouped), one task per
+    /// member as the target.
+    fn role_rotation_tasks(&self, ids: &[u32], need: usize) -> Vec<TaskSpec> {
+        let scene = self.config.scene;
+        let mut free: Vec<u32> = ids.to_vec();
+        let mut tasks = Vec::new();
+        while free.len() >= need {
+            let first = free.remove(0);
+            let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(u64::from(first), 0x7a5d));
+            let partners = pick_distractors(scene, first, &free, need - 1, &mut rng);
+            free.retain(|id| !partners.contains(id));
+            let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
+                .then(|| ids[rng.random_range(0..ids.len())]);
+            let textures = if scene == SceneKind::SimPush {
+                let t = sim_push_texture_ids(Split::Train);
+                (0..2).map(|_| t[rng.random_range(0..t.len())]).collect()
+            } else {
+                Vec::new()
+            };
+            let group: Vec<u32> = std::iter::once(first).chain(partners).collect();
+            for &target in &group {
+                tasks.push(TaskSpec {
+                    scene,
+                    object_set: self.set,
+                    target,
+                    distractors: group.iter().copied().filter(|&o| o != target).collect(),
+                    item,
+                    textures: textures.clone(),
+                });
+            }
+        }
+        tasks
     }
 
     /// The task spec behind a dataset task id.
@@ -373,6 +445,60 @@ fn pick_distractors(
 mod tests {
     use super::*;
     use daml_data::{generate, Dataset, DatasetOptions, GenerateConfig, TaskLimits};
+
+    #[test]
+    fn role_rotations_show_every_scene_with_each_of_its_objects_as_the_target() {
+        for scene in [SceneKind::Pushing, SceneKind::Placing, SceneKind::PickPlace] {
+            let per_target = SimSource::new(SimSourceConfig {
+                scene,
+                ..Default::default()
+            })
+            .unwrap();
+            let rotated = SimSource::new(SimSourceConfig {
+                scene,
+                training_tasks: TrainingTasks::RoleRotations,
+                ..Default::default()
+            })
+            .unwrap();
+            let need = if scene == SceneKind::Pushing { 2 } else { 3 };
+            let ids = per_target.set.ids(Split::Train);
+            let tasks = rotated.task_specs(Split::Train).unwrap();
+            assert_eq!(tasks.len(), ids.len() / need * need, "{scene:?}");
+            let mut targets = std::collections::BTreeSet::new();
+            for group in tasks.chunks(need) {
+                let objects = |t: &TaskSpec| {
+                    let mut o = t.object_ids();
+                    o.sort_unstable();
+                    o
+                };
+                for t in group {
+                    assert_eq!(objects(t), objects(&group[0]), "{}", t.id());
+                    assert_eq!(t.item, group[0].item, "{}", t.id());
+                    assert!(targets.insert(t.target), "{} twice a target", t.target);
+                }
+            }
+            // Per-target tasks: a scene's objects name its task (no other training task has
+            // the same set), which is what the rotations remove.
+            let sets: std::collections::BTreeSet<Vec<u32>> = per_target
+                .task_specs(Split::Train)
+                .unwrap()
+                .iter()
+                .map(|t| {
+                    let mut o = t.object_ids();
+                    o.sort_unstable();
+                    o
+                })
+                .collect();
+            assert!(sets.len() * 10 > ids.len() * 9, "{scene:?}");
+            // Validation and held-out tasks do not change.
+            for split in [Split::Validation, Split::Test] {
+                assert_eq!(
+                    rotated.task_specs(split).unwrap(),
+                    per_target.task_specs(split).unwrap()
+                );
+            }
+        }
+    }
 
     #[test]
     fn tasks_stay_inside_their_split_and_are_unique() {

@@ -47,7 +47,7 @@ use daml_pipeline::{
     EvalConfig, EvalSummary, LearnerConstructor, TrainConfig,
 };
 use daml_render::Resolution;
-use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig};
+use daml_sim::{OutcomeCounts, SceneKind, SimConfig, SimSource, SimSourceConfig, TrainingTasks};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -102,6 +102,12 @@ pub struct DataConfig {
     pub human_domains: Vec<DataDomain>,
     /// Base seed of the dataset (default 0).
     pub seed: u64,
+    /// How the meta-training tasks are drawn (default `per_target`; `role_rotations`: every
+    /// training scene with each of its objects as the target, see
+    /// [`daml_sim::TrainingTasks`]). Left out of the serialised settings when the default, so
+    /// dataset hashes and cell fingerprints made before the option existed stay valid.
+    #[serde(skip_serializing_if = "TrainingTasks::is_per_target")]
+    pub training_tasks: TrainingTasks,
 }
 
 impl Default for DataConfig {
@@ -115,6 +121,7 @@ impl Default for DataConfig {
             held_out_tasks: None,
             human_domains: vec![DataDomain::HumanSameView],
             seed: 0,
+            training_tasks: TrainingTasks::PerTarget,
         }
     }
 }
@@ -656,6 +663,7 @@ pub fn ensure_dataset(
             ..SimConfig::default()
         },
         human_domains: Some(data.human_domains.clone()),
+        training_tasks: data.training_tasks,
         ..Default::default()
     })?;
     let config = GenerateConfig {
@@ -932,17 +940,23 @@ mod tests {
                 .find(|p| p.scene == "pushing" && p.row.key == "daml-temporal")
                 .unwrap()
         };
-        // The cpu cell with 3,000 iterations instead of 4,000 and the meta-batch in two
-        // parts (README: the quick preset fits in 15 minutes on 2 cores); nothing else differs.
+        // The cpu cell with 3,000 iterations instead of 4,000, the meta-batch in two parts
+        // (README: the quick preset fits in 15 minutes on 2 cores) and mutually exclusive
+        // training tasks; nothing else differs.
         let quick = cell("quick");
         let mut cpu = cell("cpu");
         assert_ne!(quick, cpu);
         assert_eq!(
-            (quick.train.iterations, quick.train.daml.task_threads),
-            (3000, 2)
+            (
+                quick.train.iterations,
+                quick.train.daml.task_threads,
+                quick.data.training_tasks
+            ),
+            (3000, 2, TrainingTasks::RoleRotations)
         );
         cpu.train.iterations = 3000;
         cpu.train.daml.task_threads = 2;
+        cpu.data.training_tasks = TrainingTasks::RoleRotations;
         assert_eq!(quick, cpu);
     }
 
