@@ -229,21 +229,33 @@ impl SimSource {
             free.retain(|id| !partners.contains(id));
             let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
                 .then(|| ids[rng.random_range(0..ids.len())]);
-            let textures = if scene == SceneKind::SimPush {
+            let group: Vec<u32> = std::iter::once(first).chain(partners).collect();
+            // Sim-push: one texture per object of the group, which goes with its object
+            // whatever its role (a texture that followed the role would name the target).
+            let textures: Vec<u32> = if scene == SceneKind::SimPush {
                 let t = sim_push_texture_ids(Split::Train);
-                (0..2).map(|_| t[rng.random_range(0..t.len())]).collect()
+                group
+                    .iter()
+                    .map(|_| t[rng.random_range(0..t.len())])
+                    .collect()
             } else {
                 Vec::new()
             };
-            let group: Vec<u32> = std::iter::once(first).chain(partners).collect();
-            for &target in &group {
+            for k in 0..group.len() {
+                let order: Vec<usize> = std::iter::once(k)
+                    .chain((0..group.len()).filter(|&i| i != k))
+                    .collect();
                 tasks.push(TaskSpec {
                     scene,
                     object_set: self.set,
-                    target,
-                    distractors: group.iter().copied().filter(|&o| o != target).collect(),
+                    target: group[k],
+                    distractors: order[1..].iter().map(|&i| group[i]).collect(),
                     item,
-                    textures: textures.clone(),
+                    textures: if textures.is_empty() {
+                        Vec::new()
+                    } else {
+                        order.iter().map(|&i| textures[i]).collect()
+                    },
                 });
             }
         }
@@ -448,7 +460,12 @@ mod tests {
 
     #[test]
     fn role_rotations_show_every_scene_with_each_of_its_objects_as_the_target() {
-        for scene in [SceneKind::Pushing, SceneKind::Placing, SceneKind::PickPlace] {
+        for scene in [
+            SceneKind::Pushing,
+            SceneKind::SimPush,
+            SceneKind::Placing,
+            SceneKind::PickPlace,
+        ] {
             let per_target = SimSource::new(SimSourceConfig {
                 scene,
                 ..Default::default()
@@ -460,7 +477,11 @@ mod tests {
                 ..Default::default()
             })
             .unwrap();
-            let need = if scene == SceneKind::Pushing { 2 } else { 3 };
+            let need = if matches!(scene, SceneKind::Pushing | SceneKind::SimPush) {
+                2
+            } else {
+                3
+            };
             let ids = per_target.set.ids(Split::Train);
             let tasks = rotated.task_specs(Split::Train).unwrap();
             assert_eq!(tasks.len(), ids.len() / need * need, "{scene:?}");
@@ -471,10 +492,21 @@ mod tests {
                     o.sort_unstable();
                     o
                 };
+                // Each object keeps its looks (sim-push: its texture) whatever its role.
+                let texture_of = |t: &TaskSpec, id: u32| {
+                    let i = std::iter::once(t.target)
+                        .chain(t.distractors.iter().copied())
+                        .position(|o| o == id)
+                        .unwrap();
+                    t.textures.get(i).copied()
+                };
                 for t in group {
                     assert_eq!(objects(t), objects(&group[0]), "{}", t.id());
                     assert_eq!(t.item, group[0].item, "{}", t.id());
                     assert!(targets.insert(t.target), "{} twice a target", t.target);
+                    for id in std::iter::once(t.target).chain(t.distractors.iter().copied()) {
+                        assert_eq!(texture_of(t, id), texture_of(&group[0], id), "{}", t.id());
+                    }
                 }
             }
             // Per-target tasks: a scene's objects name its task (no other training task has
