@@ -165,10 +165,7 @@ impl SimSource {
     pub fn task_specs(&self, split: Split) -> crate::Result<Vec<TaskSpec>> {
         let scene = self.config.scene;
         let ids = self.set.ids(split);
-        let need = match scene {
-            SceneKind::Pushing | SceneKind::SimPush => 2,
-            SceneKind::Placing | SceneKind::PickPlace => 3,
-        };
+        let need = scene.objects_per_task();
         if ids.is_empty() {
             return Ok(Vec::new());
         }
@@ -187,15 +184,14 @@ impl SimSource {
             Vec::new()
         };
         if split == Split::Train && self.config.training_tasks == TrainingTasks::RoleRotations {
-            return Ok(self.role_rotation_tasks(&ids, need));
+            return Ok(self.role_rotation_tasks(&ids));
         }
         Ok(ids
             .iter()
             .map(|&target| {
                 let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(u64::from(target), 0x7a5c));
                 let distractors = pick_distractors(scene, target, &ids, need - 1, &mut rng);
-                let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
-                    .then(|| ids[rng.random_range(0..ids.len())]);
+                let item = draw_item(scene, &ids, &mut rng);
                 let textures = if textures.is_empty() {
                     Vec::new()
                 } else {
@@ -215,11 +211,12 @@ impl SimSource {
             .collect())
     }
 
-    /// [`TrainingTasks::RoleRotations`]: groups of `need` ids (library order for each
+    /// [`TrainingTasks::RoleRotations`]: groups of [`SceneKind::objects_per_task`] ids (library order for each
     /// group's first member, its partners drawn from the ids not yet grouped), one task per
     /// member as the target.
-    fn role_rotation_tasks(&self, ids: &[u32], need: usize) -> Vec<TaskSpec> {
+    fn role_rotation_tasks(&self, ids: &[u32]) -> Vec<TaskSpec> {
         let scene = self.config.scene;
+        let need = scene.objects_per_task();
         let mut free: Vec<u32> = ids.to_vec();
         let mut tasks = Vec::new();
         while free.len() >= need {
@@ -227,8 +224,7 @@ impl SimSource {
             let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(u64::from(first), 0x7a5d));
             let partners = pick_distractors(scene, first, &free, need - 1, &mut rng);
             free.retain(|id| !partners.contains(id));
-            let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
-                .then(|| ids[rng.random_range(0..ids.len())]);
+            let item = draw_item(scene, ids, &mut rng);
             let group: Vec<u32> = std::iter::once(first).chain(partners).collect();
             // Sim-push: one texture per object of the group, which goes with its object
             // whatever its role (a texture that followed the role would name the target).
@@ -251,11 +247,10 @@ impl SimSource {
                     target: group[k],
                     distractors: order[1..].iter().map(|&i| group[i]).collect(),
                     item,
-                    textures: if textures.is_empty() {
-                        Vec::new()
-                    } else {
-                        order.iter().map(|&i| textures[i]).collect()
-                    },
+                    textures: order
+                        .iter()
+                        .filter_map(|&i| textures.get(i).copied())
+                        .collect(),
                 });
             }
         }
@@ -421,6 +416,13 @@ impl DemoSource for SimSource {
 /// pick-and-place) a quarter turn still leaves room: three hues can be a third apart.
 pub const MIN_TASK_HUE_DISTANCE: f32 = 0.25;
 
+/// The held (placing) or picked (pick-and-place) item of a task, drawn from `ids`; `None`
+/// in the scenes without one.
+fn draw_item(scene: SceneKind, ids: &[u32], rng: &mut ChaCha8Rng) -> Option<u32> {
+    matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
+        .then(|| ids[rng.random_range(0..ids.len())])
+}
+
 /// `count` distractors for `target` from `ids`, whose base hues differ from the target's and
 /// from each other's by at least [`MIN_TASK_HUE_DISTANCE`] (relaxed after many draws, so a
 /// small split still gets its distractors).
@@ -477,21 +479,17 @@ mod tests {
                 ..Default::default()
             })
             .unwrap();
-            let need = if matches!(scene, SceneKind::Pushing | SceneKind::SimPush) {
-                2
-            } else {
-                3
-            };
+            let need = scene.objects_per_task();
             let ids = per_target.set.ids(Split::Train);
             let tasks = rotated.task_specs(Split::Train).unwrap();
             assert_eq!(tasks.len(), ids.len() / need * need, "{scene:?}");
+            let objects = |t: &TaskSpec| {
+                let mut o = t.object_ids();
+                o.sort_unstable();
+                o
+            };
             let mut targets = std::collections::BTreeSet::new();
             for group in tasks.chunks(need) {
-                let objects = |t: &TaskSpec| {
-                    let mut o = t.object_ids();
-                    o.sort_unstable();
-                    o
-                };
                 // Each object keeps its looks (sim-push: its texture) whatever its role.
                 let texture_of = |t: &TaskSpec, id: u32| {
                     let i = std::iter::once(t.target)
@@ -515,11 +513,7 @@ mod tests {
                 .task_specs(Split::Train)
                 .unwrap()
                 .iter()
-                .map(|t| {
-                    let mut o = t.object_ids();
-                    o.sort_unstable();
-                    o
-                })
+                .map(objects)
                 .collect();
             assert!(sets.len() * 10 > ids.len() * 9, "{scene:?}");
             // Validation and held-out tasks do not change.

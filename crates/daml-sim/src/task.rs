@@ -103,6 +103,15 @@ impl SceneKind {
         }
     }
 
+    /// Objects a task of the scene shows: the target and its distractors (pushing and
+    /// sim-push 2 objects, placing and pick-and-place 3 containers).
+    pub fn objects_per_task(self) -> usize {
+        match self {
+            SceneKind::Pushing | SceneKind::SimPush => 2,
+            SceneKind::Placing | SceneKind::PickPlace => 3,
+        }
+    }
+
     /// The default object set of the scene (PR2 for the first three).
     pub fn default_object_set(self) -> ObjectSet {
         match self {
@@ -185,10 +194,7 @@ impl TaskSpec {
 /// Draws a task of `scene` from split `split` of `set`, deterministically for `seed`.
 pub fn sample_task(scene: SceneKind, set: ObjectSet, split: Split, seed: u64) -> Result<TaskSpec> {
     let ids = set.ids(split);
-    let need = match scene {
-        SceneKind::Pushing | SceneKind::SimPush => 2,
-        SceneKind::Placing | SceneKind::PickPlace => 3,
-    };
+    let need = scene.objects_per_task();
     if ids.len() < need {
         return Err(SimError::Unsupported(format!(
             "{:?} split {:?} has {} ids; {} needs {need}",
