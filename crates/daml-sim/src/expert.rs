@@ -7,9 +7,8 @@ use daml_core::{Pose, Twist};
 
 use crate::actor::ActorKind;
 use crate::demonstrators::Demonstrator;
-use crate::math::{add, norm, planar_distance, scale, sub};
-use crate::task::SceneKind;
-use crate::world::{World, SIM_PUSH_GOAL};
+use crate::math::{add, norm, scale, sub};
+use crate::world::World;
 use crate::Result;
 
 /// What the expert does this step.
@@ -21,29 +20,63 @@ pub struct ExpertCommand {
     pub gripper_close: Option<bool>,
 }
 
-/// One phase of a task: bring a point of the hand to `pos`.
-#[derive(Debug, Clone, Copy)]
-struct Phase {
-    pos: [f64; 3],
-    gripper: Option<bool>,
-    speed: f64,
-    tol: f64,
-    hold: usize,
-    /// Ends the phase early (pushing: the object reached the goal).
-    done: bool,
-    /// Whether `pos` is for the grip point (else the tool point).
-    grip: bool,
+/// A scene's scripted task phases, which the robot expert follows with straight moves and a
+/// human demonstrator with its own motion.
+pub trait SceneExpert {
+    /// Phase `index` of the task (`None` after the last one), from the current state: the
+    /// tool position `tool`, and the demonstrator when a human acts. The last phase holds
+    /// forever (`hold: usize::MAX`).
+    fn phase(
+        &self,
+        world: &World,
+        tool: [f64; 3],
+        human: Option<&Demonstrator>,
+        index: usize,
+    ) -> Option<Phase>;
+
+    /// Whether a human demonstrator's first approach (phase 0) sways sideways by its
+    /// [`Demonstrator::sway`].
+    fn human_sways(&self) -> bool {
+        false
+    }
 }
 
-fn phase(pos: [f64; 3], gripper: Option<bool>, speed: f64, tol: f64) -> Phase {
-    Phase {
-        pos,
-        gripper,
-        speed,
-        tol,
-        hold: 0,
-        done: false,
-        grip: false,
+/// One phase of a task: bring a point of the hand to `pos`.
+#[derive(Debug, Clone, Copy)]
+pub struct Phase {
+    /// Where the point goes (world frame).
+    pub pos: [f64; 3],
+    /// Gripper command during the phase (close = true), where the scene uses the gripper.
+    pub gripper: Option<bool>,
+    /// Speed (m/s) of the robot expert.
+    pub speed: f64,
+    /// Distance within which `pos` counts as reached (1.0 or more: at once).
+    pub tol: f64,
+    /// Steps to stay after reaching `pos` (`usize::MAX`: the last phase, forever).
+    pub hold: usize,
+    /// Ends the phase early (pushing: the object reached the goal).
+    pub done: bool,
+    /// Whether `pos` is for the grip point (else the tool point).
+    pub grip: bool,
+}
+
+impl Phase {
+    /// A phase bringing the tool point to `pos`, not held, not done.
+    pub fn new(pos: [f64; 3], gripper: Option<bool>, speed: f64, tol: f64) -> Phase {
+        Phase {
+            pos,
+            gripper,
+            speed,
+            tol,
+            hold: 0,
+            done: false,
+            grip: false,
+        }
+    }
+
+    /// The same phase for the grip point.
+    pub fn for_grip(self) -> Phase {
+        Phase { grip: true, ..self }
     }
 }
 
@@ -91,134 +124,8 @@ impl Expert {
     }
 
     fn phases(&self, world: &World, index: usize) -> Option<Phase> {
-        let human = self.human;
         let tool = world.tool_pose().ok()?.translation;
-        let phase_at = index;
-        match world.scene() {
-            SceneKind::Pushing => {
-                let o = world.object_pose(0).translation;
-                let w = world.object_spec(0).shape.half_width_y();
-                let (face, z) = match &human {
-                    Some(d) => (
-                        d.arm.hand_thickness / 2.0 + 0.004,
-                        d.arm.hand_width / 2.0 + 0.012,
-                    ),
-                    None => (0.012, 0.035),
-                };
-                let behind = o[1] - w - face - 0.06;
-                // A human hand is long: push with its palm end so the fingers stay clear of
-                // the other lane.
-                let x = if human.is_some() { o[0] + 0.04 } else { o[0] };
-                match phase_at {
-                    0 => Some(phase([x, behind, z + 0.07], None, 0.2, 0.02)),
-                    1 => Some(phase([x, behind, z], None, 0.15, 0.012)),
-                    2 => {
-                        let mut p = phase([x, o[1] - w - face + 0.04, z], None, 0.12, 0.0);
-                        p.done = world.gap_to_left_gripper(0) < 0.012;
-                        Some(p)
-                    }
-                    3 => Some(Phase {
-                        hold: usize::MAX,
-                        ..phase([tool[0], o[1] - w - 0.08, z + 0.09], None, 0.15, 0.02)
-                    }),
-                    _ => None,
-                }
-            }
-            SceneKind::Placing => {
-                let (c, spec) = world.container(0);
-                let h = world.object_spec(0).shape.half_height();
-                let g = |pos, close, speed, tol| Phase {
-                    grip: true,
-                    ..phase(pos, Some(close), speed, tol)
-                };
-                match phase_at {
-                    0 => Some(g([c[0], c[1], 0.2], true, 0.2, 0.015)),
-                    1 => Some(g(
-                        [c[0], c[1], spec.wall_height + h + 0.025],
-                        true,
-                        0.15,
-                        0.01,
-                    )),
-                    2 => Some(Phase {
-                        hold: 4,
-                        ..g([c[0], c[1], spec.wall_height + h + 0.025], false, 0.1, 1.0)
-                    }),
-                    3 => Some(Phase {
-                        hold: usize::MAX,
-                        ..g([c[0], c[1], 0.22], false, 0.15, 0.02)
-                    }),
-                    _ => None,
-                }
-            }
-            SceneKind::PickPlace => {
-                let (c, spec) = world.container(0);
-                let h = world.object_spec(0).shape.half_height();
-                // While held, the item sits at the grip point, so it is always the reference.
-                let item = world.object_pose(0).translation;
-                let grip_z = item[2].max(0.03);
-                let g = |pos, close, speed, tol| Phase {
-                    grip: true,
-                    ..phase(pos, Some(close), speed, tol)
-                };
-                match phase_at {
-                    0 => Some(g([item[0], item[1], 0.16], false, 0.2, 0.015)),
-                    1 => Some(g([item[0], item[1], grip_z], false, 0.12, 0.006)),
-                    2 => Some(Phase {
-                        hold: 3,
-                        ..g([item[0], item[1], grip_z], true, 0.05, 1.0)
-                    }),
-                    3 => Some(g([item[0], item[1], 0.18], true, 0.15, 0.03)),
-                    4 => Some(g([c[0], c[1], 0.18], true, 0.2, 0.015)),
-                    5 => Some(g(
-                        [c[0], c[1], spec.wall_height + h + 0.03],
-                        true,
-                        0.15,
-                        0.01,
-                    )),
-                    6 => Some(Phase {
-                        hold: 4,
-                        ..g([c[0], c[1], spec.wall_height + h + 0.03], false, 0.1, 1.0)
-                    }),
-                    7 => Some(Phase {
-                        hold: usize::MAX,
-                        ..g([c[0], c[1], 0.22], false, 0.15, 0.02)
-                    }),
-                    _ => None,
-                }
-            }
-            SceneKind::SimPush => {
-                let o = world.object_pose(0).translation;
-                let r = world.object_spec(0).shape.footprint_radius();
-                let d = sub(SIM_PUSH_GOAL, [o[0], o[1], SIM_PUSH_GOAL[2]]);
-                let n = norm(d).max(1e-6);
-                let dir = [d[0] / n, d[1] / n, 0.0];
-                let behind = |k: f64, z: f64| [o[0] - dir[0] * k, o[1] - dir[1] * k, z];
-                match phase_at {
-                    0 => Some(phase(behind(r + 0.08, 0.1), None, 0.2, 0.02)),
-                    1 => Some(phase(behind(r + 0.08, 0.03), None, 0.15, 0.012)),
-                    2 => {
-                        let mut p = phase(
-                            add(behind(r + 0.015, 0.03), scale(dir, 0.04)),
-                            None,
-                            0.12,
-                            0.0,
-                        );
-                        p.done = planar_distance(o, SIM_PUSH_GOAL) < 0.02;
-                        Some(p)
-                    }
-                    3 => Some(Phase {
-                        hold: usize::MAX,
-                        ..phase(
-                            [tool[0] - dir[0] * 0.05, tool[1] - dir[1] * 0.05, 0.1],
-                            None,
-                            0.1,
-                            0.02,
-                        )
-                    }),
-                    _ => None,
-                }
-            }
-        }
+        world.scene.phase(world, tool, self.human.as_ref(), index)
     }
 
     /// The command for this step.
@@ -287,7 +194,7 @@ impl Expert {
                     scale(drift, min_jerk(s)),
                 );
                 let bump = (std::f64::consts::PI * s).sin();
-                let lateral = if p.grip || world.scene() != SceneKind::Pushing || self.phase != 0 {
+                let lateral = if p.grip || !world.scene.human_sways() || self.phase != 0 {
                     0.0
                 } else {
                     d.sway

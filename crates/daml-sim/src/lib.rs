@@ -28,12 +28,16 @@ pub mod demonstrators;
 pub mod domain;
 pub mod error;
 pub mod expert;
+pub mod layout;
 mod math;
 pub mod objects;
 pub mod outcome;
 pub mod record;
+pub mod scene;
+pub mod scenes;
 pub mod source;
 pub mod task;
+pub mod view;
 pub mod world;
 
 /// Revision of what the world generates for the same settings and seeds. Bump it with any
@@ -62,16 +66,19 @@ pub use demonstrators::{
 };
 pub use domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
 pub use error::{Result, SimError};
-pub use expert::{Expert, ExpertCommand};
+pub use expert::{Expert, ExpertCommand, Phase, SceneExpert};
+pub use layout::{Layout, SceneLayout};
 pub use objects::{
     container_spec, object_spec, ContainerSpec, ObjectSet, ObjectShape, ObjectSpec, Split,
     SplitSizes,
 };
-pub use outcome::{Outcome, OutcomeCounts, OutcomeKind};
+pub use outcome::{Outcome, OutcomeCounts, OutcomeKind, SceneOutcome};
 pub use record::{
     record_human_demo, record_robot_demo, record_robot_demo_in, rollout, run_expert, Controller,
     PolicyController, RobotDemoKind, Rollout,
 };
+pub use scene::{Control, Scene, StateLayout};
 pub use source::{SimSource, SimSourceConfig, TrainingTasks};
-pub use task::{sample_task, SceneKind, TaskSpec};
+pub use task::{sample_task, SceneKind, SceneTask, Targets, TaskSpec};
+pub use view::SceneView;
 pub use world::{ActorSpec, Observation, World};

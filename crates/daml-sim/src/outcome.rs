@@ -3,6 +3,21 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::world::World;
+
+/// How a scene judges an episode.
+pub trait SceneOutcome {
+    /// The outcome of the episode so far, with its reason.
+    fn outcome(&self, world: &World) -> Outcome;
+
+    /// Whether the task's goal region holds the target now; counted once per control step
+    /// into [`World::steps_in_goal`] (sim-push).
+    fn in_goal(&self, world: &World) -> bool {
+        let _ = world;
+        false
+    }
+}
+
 /// How an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

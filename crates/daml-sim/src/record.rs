@@ -9,7 +9,8 @@ use crate::demonstrators::demonstrator;
 use crate::domain::Domain;
 use crate::expert::Expert;
 use crate::outcome::Outcome;
-use crate::task::{SceneKind, TaskSpec};
+use crate::scene::Control;
+use crate::task::TaskSpec;
 use crate::world::{ActorSpec, Observation, World};
 use crate::{Result, SimError};
 
@@ -105,7 +106,7 @@ fn step_expert(world: &mut World, expert: &mut Expert) -> Result<Action> {
     } else {
         None
     };
-    if world.scene() == SceneKind::SimPush {
+    if world.scene.control() == Control::JointVelocities {
         let qdot = world
             .actor
             .joint_velocities_for(&cmd.twist, world.config().damping)?;
@@ -168,10 +169,11 @@ pub fn record_robot_demo(
             arm: None,
         },
         RobotDemoKind::Kinesthetic => {
-            if task.scene == SceneKind::SimPush {
-                return Err(SimError::Unsupported(
-                    "sim-push demos are teleoperated".into(),
-                ));
+            if task.scene.scene().robot_only() {
+                return Err(SimError::Unsupported(format!(
+                    "{} demos are teleoperated",
+                    task.scene.name()
+                )));
             }
             let pool = crate::demonstrators::demonstrator_pool(crate::objects::Split::Train);
             ActorSpec::Kinesthetic {
@@ -228,12 +230,10 @@ pub fn record_robot_demo_in(
         actions: Sequence::new(total, action_dim, actions)?,
         gripper,
         final_pose: world.gripper_points()?.to_vec(),
-        // The gripper pose at first contact with the target (pushing, pick-and-place, sim-push;
-        // the paper's pushing and pick-and-place heads), or the final pose if it never touched.
-        contact_pose: if matches!(
-            world.scene(),
-            SceneKind::PickPlace | SceneKind::Pushing | SceneKind::SimPush
-        ) {
+        // The gripper pose at first contact with the target or item (every scene but placing,
+        // whose item starts in the hand; the paper's pushing and pick-and-place heads), or the
+        // final pose if it never touched.
+        contact_pose: if !world.scene.starts_holding() {
             Some(world.contact_pose().map_or_else(
                 || world.gripper_points().map(|p| p.to_vec()),
                 |p| Ok(p.to_vec()),

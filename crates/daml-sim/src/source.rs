@@ -31,7 +31,7 @@ use crate::objects::{
     container_spec, hue_distance, hue_of, object_spec, sim_push_texture_ids, ObjectSet, Split,
 };
 use crate::record::{record_human_demo, record_robot_demo, RobotDemoKind};
-use crate::task::{SceneKind, TaskSpec};
+use crate::task::{SceneKind, Targets, TaskSpec};
 use crate::{SimConfig, SimError};
 
 /// Settings of the simulated demo source.
@@ -139,19 +139,21 @@ impl SimSource {
                 })
             }
         };
-        if config.scene == SceneKind::SimPush && kind == RobotDemoKind::Kinesthetic {
-            return Err(SimError::Unsupported(
-                "sim-push demos are teleoperated (use robot pr2)".into(),
-            ));
+        let scene = config.scene.scene();
+        if scene.robot_only() && kind == RobotDemoKind::Kinesthetic {
+            return Err(SimError::Unsupported(format!(
+                "{} demos are teleoperated (use robot pr2)",
+                scene.name()
+            )));
         }
         if config.max_attempts == 0 {
             return Err(SimError::InvalidConfig(
                 "max_attempts must be at least 1".into(),
             ));
         }
-        let set = config.object_set.unwrap_or(match (config.scene, kind) {
-            (SceneKind::Placing, RobotDemoKind::Kinesthetic) => ObjectSet::SawyerPlacing,
-            (s, _) => s.default_object_set(),
+        let set = config.object_set.unwrap_or(match kind {
+            RobotDemoKind::Kinesthetic => scene.kinesthetic_object_set(),
+            RobotDemoKind::Teleoperated => scene.default_object_set(),
         });
         Ok(SimSource { config, set, kind })
     }
@@ -178,7 +180,7 @@ impl SimSource {
                 scene.name()
             )));
         }
-        let textures = if scene == SceneKind::SimPush {
+        let textures = if scene.scene().textured() {
             sim_push_texture_ids(split)
         } else {
             Vec::new()
@@ -195,7 +197,7 @@ impl SimSource {
                 let textures = if textures.is_empty() {
                     Vec::new()
                 } else {
-                    (0..2)
+                    (0..need)
                         .map(|_| textures[rng.random_range(0..textures.len())])
                         .collect()
                 };
@@ -228,7 +230,7 @@ impl SimSource {
             let group: Vec<u32> = std::iter::once(first).chain(partners).collect();
             // Sim-push: one texture per object of the group, which goes with its object
             // whatever its role (a texture that followed the role would name the target).
-            let textures: Vec<u32> = if scene == SceneKind::SimPush {
+            let textures: Vec<u32> = if scene.scene().textured() {
                 let t = sim_push_texture_ids(Split::Train);
                 group
                     .iter()
@@ -378,11 +380,7 @@ impl DemoSource for SimSource {
         if let Some(d) = &self.config.human_domains {
             return d.clone();
         }
-        match self.config.scene {
-            SceneKind::Pushing => vec![DataDomain::HumanSameView, DataDomain::HumanOtherRoom],
-            SceneKind::SimPush => Vec::new(),
-            _ => vec![DataDomain::HumanSameView],
-        }
+        self.config.scene.scene().human_domains()
     }
 
     fn record(
@@ -419,8 +417,7 @@ pub const MIN_TASK_HUE_DISTANCE: f32 = 0.25;
 /// The held (placing) or picked (pick-and-place) item of a task, drawn from `ids`; `None`
 /// in the scenes without one.
 fn draw_item(scene: SceneKind, ids: &[u32], rng: &mut ChaCha8Rng) -> Option<u32> {
-    matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
-        .then(|| ids[rng.random_range(0..ids.len())])
+    (scene.scene().targets() == Targets::Containers).then(|| ids[rng.random_range(0..ids.len())])
 }
 
 /// `count` distractors for `target` from `ids`, whose base hues differ from the target's and
@@ -433,9 +430,9 @@ fn pick_distractors(
     count: usize,
     rng: &mut ChaCha8Rng,
 ) -> Vec<u32> {
-    let hue = |id: u32| match scene {
-        SceneKind::Pushing | SceneKind::SimPush => hue_of(object_spec(id).material.colour),
-        SceneKind::Placing | SceneKind::PickPlace => hue_of(container_spec(id).material.colour),
+    let hue = |id: u32| match scene.scene().targets() {
+        Targets::Objects => hue_of(object_spec(id).material.colour),
+        Targets::Containers => hue_of(container_spec(id).material.colour),
     };
     let mut chosen: Vec<u32> = Vec::new();
     let mut draws = 0usize;

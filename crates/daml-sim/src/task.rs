@@ -8,6 +8,8 @@ use crate::objects::{
     container_spec, object_spec, sim_push_texture, sim_push_texture_ids, ContainerSpec, ObjectSet,
     ObjectSpec, Split,
 };
+use crate::scene::Scene;
+use crate::scenes;
 use crate::{Result, SimError};
 
 /// The four simulated tasks.
@@ -33,57 +35,52 @@ impl SceneKind {
         SceneKind::SimPush,
     ];
 
-    /// Parses `pushing`, `placing`, `pick-place`, `sim-push`.
-    pub fn parse(s: &str) -> Result<SceneKind> {
-        match s {
-            "pushing" => Ok(SceneKind::Pushing),
-            "placing" => Ok(SceneKind::Placing),
-            "pick-place" | "pick-and-place" => Ok(SceneKind::PickPlace),
-            "sim-push" => Ok(SceneKind::SimPush),
-            other => Err(SimError::UnknownName {
-                kind: "scene",
-                name: other.into(),
-                expected: "pushing, placing, pick-place, sim-push".into(),
-            }),
+    /// The scene behind the identifier: the registry of scenes, one line each.
+    pub fn scene(self) -> &'static dyn Scene {
+        match self {
+            SceneKind::Pushing => &scenes::Pushing,
+            SceneKind::Placing => &scenes::Placing,
+            SceneKind::PickPlace => &scenes::PickPlace,
+            SceneKind::SimPush => &scenes::SimPush,
         }
+    }
+
+    /// Parses a scene's name (`pushing`, `placing`, `pick-place`, `sim-push`) or alias
+    /// (`pick-and-place`).
+    pub fn parse(s: &str) -> Result<SceneKind> {
+        SceneKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s || k.scene().aliases().contains(&s))
+            .ok_or_else(|| SimError::UnknownName {
+                kind: "scene",
+                name: s.into(),
+                expected: SceneKind::ALL.map(SceneKind::name).join(", "),
+            })
     }
 
     /// The scene's name.
     pub fn name(self) -> &'static str {
-        match self {
-            SceneKind::Pushing => "pushing",
-            SceneKind::Placing => "placing",
-            SceneKind::PickPlace => "pick-place",
-            SceneKind::SimPush => "sim-push",
-        }
+        self.scene().name()
     }
 
     /// Control steps of an episode (3-8 s at 10 Hz as in the paper; sim-push 100 steps).
     pub fn episode_steps(self) -> usize {
-        match self {
-            SceneKind::Pushing => 60,
-            SceneKind::Placing => 40,
-            SceneKind::PickPlace => 90,
-            SceneKind::SimPush => 100,
-        }
+        self.scene().episode_steps()
     }
 
     /// Whether observations include depth (pick-and-place is RGB-D).
     pub fn has_depth(self) -> bool {
-        matches!(self, SceneKind::PickPlace)
+        self.scene().has_depth()
     }
 
     /// Whether the robot's action includes a gripper command.
     pub fn has_gripper_action(self) -> bool {
-        matches!(self, SceneKind::Placing | SceneKind::PickPlace)
+        self.scene().has_gripper_action()
     }
 
     /// Dimension of the continuous action: the 6-D gripper twist, or 7 joint velocities.
     pub fn action_dim(self) -> usize {
-        match self {
-            SceneKind::SimPush => 7,
-            _ => 6,
-        }
+        self.scene().control().dim()
     }
 
     /// Dimension of the robot state: the 9-D gripper points; sim-push adds 7 joint angles
@@ -96,31 +93,55 @@ impl SceneKind {
     /// so a policy that sees only the gripper points (the fingers are a pixel or two at
     /// 64x64) is taught both and averages them.
     pub fn state_dim(self) -> usize {
-        match self {
-            SceneKind::SimPush => 23,
-            SceneKind::PickPlace => 10,
-            _ => 9,
-        }
+        self.scene().state_layout().dim()
     }
 
     /// Objects a task of the scene shows: the target and its distractors (pushing and
     /// sim-push 2 objects, placing and pick-and-place 3 containers).
     pub fn objects_per_task(self) -> usize {
-        match self {
-            SceneKind::Pushing | SceneKind::SimPush => 2,
-            SceneKind::Placing | SceneKind::PickPlace => 3,
-        }
+        self.scene().objects_per_task()
     }
 
     /// The default object set of the scene (PR2 for the first three).
     pub fn default_object_set(self) -> ObjectSet {
-        match self {
-            SceneKind::Pushing => ObjectSet::Pushing,
-            SceneKind::Placing => ObjectSet::Placing,
-            SceneKind::PickPlace => ObjectSet::PickPlace,
-            SceneKind::SimPush => ObjectSet::SimPush,
-        }
+        self.scene().default_object_set()
     }
+}
+
+/// What a task of a scene holds.
+pub trait SceneTask {
+    /// Objects a task shows: the target and its distractors.
+    fn objects_per_task(&self) -> usize;
+
+    /// What the target and the distractors are.
+    fn targets(&self) -> Targets {
+        Targets::Objects
+    }
+
+    /// Whether each object of a task wears one of the split's textures (sim-push).
+    fn textured(&self) -> bool {
+        false
+    }
+
+    /// The object set tasks come from by default.
+    fn default_object_set(&self) -> ObjectSet;
+
+    /// The object set of kinesthetic (Sawyer) demos when none is given.
+    fn kinesthetic_object_set(&self) -> ObjectSet {
+        self.default_object_set()
+    }
+}
+
+/// What a task's target and distractors are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Targets {
+    /// Objects: the actor moves the target ([`World::chosen`](crate::World::chosen) is the
+    /// first object moved).
+    Objects,
+    /// Containers: the task also has an item that goes into the target
+    /// ([`World::chosen`](crate::World::chosen) is the container it was released over or
+    /// landed in).
+    Containers,
 }
 
 /// The objects of one task: what is manipulated and what distracts.
@@ -212,14 +233,11 @@ pub fn sample_task(scene: SceneKind, set: ObjectSet, split: Split, seed: u64) ->
             pick.push(id);
         }
     }
-    let item = matches!(scene, SceneKind::Placing | SceneKind::PickPlace)
+    let item = (scene.scene().targets() == Targets::Containers)
         .then(|| ids[rng.random_range(0..ids.len())]);
-    let textures = if scene == SceneKind::SimPush {
+    let textures = if scene.scene().textured() {
         let t = sim_push_texture_ids(split);
-        vec![
-            t[rng.random_range(0..t.len())],
-            t[rng.random_range(0..t.len())],
-        ]
+        (0..need).map(|_| t[rng.random_range(0..t.len())]).collect()
     } else {
         Vec::new()
     };

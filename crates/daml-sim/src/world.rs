@@ -2,10 +2,8 @@
 //! bookkeeping that decides the outcome.
 
 use daml_core::{Embodiment, Pose, Twist};
-use daml_render::{
-    render, Camera, Image, Lighting, Material, Placement, RenderScene, SceneObject, Shape,
-};
-use daml_robots::{Geometry, UrdfArm};
+use daml_render::{Camera, Lighting};
+use daml_robots::UrdfArm;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::*;
@@ -13,32 +11,24 @@ use rapier3d::prelude::*;
 use crate::actor::{human_hand_down, robot_profile, Actor, ActorKind};
 use crate::config::SimConfig;
 use crate::domain::{lighting, room, Domain, Room};
-use crate::math::{from_rapier, planar_distance, render_rotation, render_translation, to_rapier};
-use crate::objects::{ContainerSpec, ObjectShape, ObjectSpec};
-use crate::outcome::{Outcome, OutcomeKind};
-use crate::task::{SceneKind, TaskSpec};
+use crate::layout::{Layout, SimContainer, SimObject};
+use crate::math::{from_rapier, planar_distance, to_rapier};
+use crate::objects::{ContainerSpec, ObjectSpec};
+use crate::outcome::Outcome;
+use crate::scene::{Control, Scene};
+use crate::task::{SceneKind, Targets, TaskSpec};
 use crate::{Result, SimError};
 
-/// y of the robot's resting left forearm and gripper, the pushing goal.
-pub const LEFT_GRIPPER_Y: f64 = 0.27;
-/// Radius of the left forearm capsule.
-pub const LEFT_GRIPPER_RADIUS: f64 = 0.03;
-/// Pushing succeeds when the target's edge is within this distance of the left gripper.
-pub const PUSH_GOAL_DISTANCE: f64 = 0.05;
-/// The sim-push goal position on the table.
-pub const SIM_PUSH_GOAL: [f64; 3] = [0.4, 0.2, 0.0];
-/// Sim-push success: squared planar distance below this (the MIL benchmark's 0.017).
-pub const SIM_PUSH_GOAL_SQ: f64 = 0.017;
-/// Sim-push success: steps inside the goal region needed.
-pub const SIM_PUSH_GOAL_STEPS: usize = 10;
+pub use crate::scenes::{
+    GRASP_RADIUS, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE, SIM_PUSH_GOAL,
+    SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS,
+};
+
 /// Planar displacement from its start beyond which an object counts as moved by the actor
 /// (the first one moved is the one [`World::chosen`] reports in the pushing scenes).
 pub const CHOSEN_DISPLACEMENT: f64 = 0.01;
 /// An object whose centre is this far below the table top has fallen off the table.
 pub const FELL_OFF_DEPTH: f64 = 0.05;
-/// Pick-and-place: the grip point must be this close to the item's centre for the closing
-/// fingers to catch it.
-pub const GRASP_RADIUS: f64 = 0.035;
 
 /// Who acts.
 #[derive(Debug, Clone)]
@@ -78,22 +68,10 @@ pub struct Observation {
     pub state: Vec<f32>,
 }
 
-#[derive(Debug)]
-pub(crate) struct SimObject {
-    pub spec: ObjectSpec,
-    pub body: RigidBodyHandle,
-    pub start: [f64; 3],
-}
-
-#[derive(Debug, Clone)]
-pub(crate) struct SimContainer {
-    pub spec: ContainerSpec,
-    pub centre: [f64; 2],
-}
-
 /// The state of an episode.
 pub struct World {
-    pub(crate) scene: SceneKind,
+    pub(crate) kind: SceneKind,
+    pub(crate) scene: &'static dyn Scene,
     pub(crate) task: TaskSpec,
     pub(crate) domain: Domain,
     pub(crate) config: SimConfig,
@@ -125,45 +103,12 @@ pub struct World {
 impl std::fmt::Debug for World {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("World")
-            .field("scene", &self.scene)
+            .field("scene", &self.kind)
             .field("task", &self.task)
             .field("domain", &self.domain)
             .field("steps", &self.steps)
             .finish()
     }
-}
-
-fn object_collider(spec: &ObjectSpec) -> ColliderBuilder {
-    let b = match spec.shape {
-        ObjectShape::Box { half_extents: h } => {
-            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
-        }
-        ObjectShape::Cylinder {
-            radius,
-            half_height,
-        } => {
-            let turn =
-                Pose::from_axis_angle([1.0, 0.0, 0.0], std::f64::consts::FRAC_PI_2, [0.0; 3]);
-            ColliderBuilder::cylinder(half_height as f32, radius as f32).position(to_rapier(&turn))
-        }
-    };
-    b.friction(spec.friction as f32).mass(spec.mass as f32)
-}
-
-/// The container's solids (floor and four walls) as (centre, half extents), world frame.
-pub(crate) fn container_parts(c: &SimContainer) -> Vec<([f64; 3], [f64; 3])> {
-    let s = &c.spec;
-    let (x, y) = (c.centre[0], c.centre[1]);
-    let t = s.wall_thickness / 2.0;
-    let o = s.half_outer();
-    let h = s.wall_height / 2.0;
-    vec![
-        ([x, y, t], [o, o, t]),
-        ([x + o - t, y, h], [t, o, h]),
-        ([x - o + t, y, h], [t, o, h]),
-        ([x, y + o - t, h], [o - 2.0 * t, t, h]),
-        ([x, y - o + t, h], [o - 2.0 * t, t, h]),
-    ]
 }
 
 impl World {
@@ -176,11 +121,13 @@ impl World {
         seed: u64,
     ) -> Result<World> {
         config.validate()?;
-        let scene = task.scene;
-        if scene == SceneKind::SimPush && !matches!(actor, ActorSpec::Robot { .. }) {
-            return Err(SimError::Unsupported(
-                "sim-push has robot demonstrations only (no domain shift)".into(),
-            ));
+        let kind = task.scene;
+        let scene = kind.scene();
+        if scene.robot_only() && !matches!(actor, ActorSpec::Robot { .. }) {
+            return Err(SimError::Unsupported(format!(
+                "{} has robot demonstrations only (no domain shift)",
+                scene.name()
+            )));
         }
         if domain.is_human() != matches!(actor, ActorSpec::Human { .. }) {
             return Err(SimError::Unsupported(format!(
@@ -194,171 +141,25 @@ impl World {
         phys.integration_parameters.dt = (config.control_dt() / config.substeps as f64) as f32;
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1a70_0000);
 
-        // Table (top at z = 0) and, for pushing, the robot's resting left arm.
+        // The table (top at z = 0), then the scene's fixtures, objects and containers.
         phys.colliders.insert(
             ColliderBuilder::cuboid(0.45, 0.65, 0.02)
                 .translation(Vector::new(0.55, 0.0, -0.02))
                 .friction(0.5)
                 .build(),
         );
-        if scene == SceneKind::Pushing {
-            phys.colliders.insert(
-                ColliderBuilder::capsule_x(0.22, LEFT_GRIPPER_RADIUS as f32)
-                    .translation(Vector::new(
-                        0.53,
-                        LEFT_GRIPPER_Y as f32,
-                        LEFT_GRIPPER_RADIUS as f32,
-                    ))
-                    .friction(0.5)
-                    .build(),
-            );
-        }
-
-        // Objects and containers.
-        let mut objects = Vec::new();
-        let mut containers = Vec::new();
-        let place_object = |phys: &mut PhysicsWorld, spec: ObjectSpec, pos: [f64; 2], yaw: f64| {
-            let z = spec.shape.half_height() + 0.001;
-            let pose = Pose::from_axis_angle([0.0, 0.0, 1.0], yaw, [pos[0], pos[1], z]);
-            let body = phys.bodies.insert(
-                RigidBodyBuilder::dynamic()
-                    .pose(to_rapier(&pose))
-                    .can_sleep(false)
-                    .linear_damping(0.5)
-                    .angular_damping(3.0)
-                    .build(),
-            );
-            phys.colliders.insert_with_parent(
-                object_collider(&spec).build(),
-                body,
-                &mut phys.bodies,
-            );
-            SimObject {
-                spec,
-                body,
-                start: [pos[0], pos[1], z],
-            }
-        };
-        match scene {
-            SceneKind::Pushing => {
-                let specs = task.objects();
-                let lanes = if rng.random_bool(0.5) {
-                    [0.4, 0.58]
-                } else {
-                    [0.58, 0.4]
-                };
-                for (i, spec) in specs.into_iter().enumerate() {
-                    let pos = [
-                        lanes[i % 2] + rng.random_range(-0.02..0.02),
-                        rng.random_range(-0.14..-0.08),
-                    ];
-                    objects.push(place_object(
-                        &mut phys,
-                        spec,
-                        pos,
-                        rng.random_range(-0.3..0.3),
-                    ));
-                }
-            }
-            SceneKind::SimPush => {
-                let specs = task.objects();
-                let mut placed: Vec<[f64; 2]> = Vec::new();
-                for spec in specs {
-                    let pos = loop {
-                        let p = [rng.random_range(0.45..0.62), rng.random_range(-0.15..0.05)];
-                        if placed
-                            .iter()
-                            .all(|q| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() > 0.13)
-                        {
-                            break p;
-                        }
-                    };
-                    placed.push(pos);
-                    objects.push(place_object(
-                        &mut phys,
-                        spec,
-                        pos,
-                        rng.random_range(-0.5..0.5),
-                    ));
-                }
-            }
-            SceneKind::Placing | SceneKind::PickPlace => {
-                let specs = task.containers();
-                let mut slots = [-0.2, 0.0, 0.2];
-                for i in (1..3).rev() {
-                    slots.swap(i, rng.random_range(0..=i));
-                }
-                let x = if scene == SceneKind::Placing {
-                    0.52
-                } else {
-                    0.56
-                };
-                for (spec, y) in specs.into_iter().zip(slots) {
-                    let c = SimContainer {
-                        spec,
-                        centre: [
-                            x + rng.random_range(-0.03..0.03),
-                            y + rng.random_range(-0.02..0.02),
-                        ],
-                    };
-                    for (centre, half) in container_parts(&c) {
-                        phys.colliders.insert(
-                            ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
-                                .translation(Vector::new(
-                                    centre[0] as f32,
-                                    centre[1] as f32,
-                                    centre[2] as f32,
-                                ))
-                                .friction(0.6)
-                                .build(),
-                        );
-                    }
-                    containers.push(c);
-                }
-                let item = crate::objects::object_spec(task.item.ok_or_else(|| {
-                    SimError::Unsupported(format!("{} task without an item", scene.name()))
-                })?);
-                let pos = if scene == SceneKind::PickPlace {
-                    [
-                        0.36 + rng.random_range(-0.02..0.02),
-                        rng.random_range(-0.22..0.22),
-                    ]
-                } else {
-                    [0.35, 0.0]
-                };
-                objects.push(place_object(
-                    &mut phys,
-                    item,
-                    pos,
-                    rng.random_range(-0.4..0.4),
-                ));
-            }
-        }
+        let mut layout = Layout::new(&mut phys);
+        scene.lay_out(task, &mut rng, &mut layout)?;
+        let Layout {
+            objects,
+            containers,
+            ..
+        } = layout;
 
         // The actor, its start pose and the camera.
-        let jitter = [
-            rng.random_range(-0.03..0.03),
-            rng.random_range(-0.03..0.03),
-            rng.random_range(-0.02..0.02),
-        ];
-        let start_position = match scene {
-            SceneKind::Pushing if matches!(actor, ActorSpec::Human { .. }) => [0.6, -0.25, 0.22],
-            SceneKind::Pushing => [0.5, -0.28, 0.14],
-            SceneKind::Placing | SceneKind::PickPlace
-                if matches!(actor, ActorSpec::Human { .. }) =>
-            {
-                [0.6, 0.05, 0.22]
-            }
-            SceneKind::Placing => [0.38, 0.0, 0.2],
-            SceneKind::PickPlace => [0.36, 0.0, 0.2],
-            SceneKind::SimPush => [0.4, -0.25, 0.12],
-        };
-        let start_position = [
-            start_position[0] + jitter[0],
-            start_position[1] + jitter[1],
-            start_position[2] + jitter[2],
-        ];
-        let (kind, arm, scene_robot) = match actor {
+        let human = matches!(actor, ActorSpec::Human { .. });
+        let start_position = jittered(scene.start_position(human), &mut rng);
+        let (actor_kind, arm, scene_robot) = match actor {
             ActorSpec::Robot { name, arm } => (ActorKind::Robot(robot_profile(&name)), arm, name),
             ActorSpec::Kinesthetic { name, demonstrator } => (
                 ActorKind::Kinesthetic(robot_profile(&name), demonstrator),
@@ -370,49 +171,30 @@ impl World {
                 robot,
             } => (ActorKind::Human(demonstrator), None, robot),
         };
-        let rotation = match &kind {
+        let rotation = match &actor_kind {
             ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _) => p.down,
             ActorKind::Human(_) => human_hand_down(),
-        };
-        let human = matches!(kind, ActorKind::Human(_));
-        let opening = match scene {
-            SceneKind::Pushing if human => 1.0,
-            SceneKind::Pushing | SceneKind::SimPush => 0.0,
-            SceneKind::Placing => 0.25,
-            SceneKind::PickPlace => 1.0,
         };
         let start = Pose {
             translation: start_position,
             rotation,
         };
-        let solid_hand = matches!(scene, SceneKind::Pushing | SceneKind::SimPush);
-        let actor = Actor::new(kind, arm, &start, opening, solid_hand, &mut phys)?;
+        let actor = Actor::new(
+            actor_kind,
+            arm,
+            &start,
+            scene.start_opening(human),
+            scene.solid_hand(),
+            &mut phys,
+        )?;
         let rotation = if human {
             actor.tool_pose()?.rotation
         } else {
             rotation
         };
-        let camera = match (&actor.kind, domain) {
-            (_, Domain::HumanOtherRoom { .. }) => Camera {
-                eye: [0.55, -0.95, 0.6],
-                target: [0.55, 0.0, 0.0],
-                up: [0.0, 0.0, 1.0],
-                fov_y_deg: 48.0,
-                near: 0.1,
-                far: 3.5,
-            },
-            _ if scene == SceneKind::SimPush => Camera {
-                eye: [0.05, -0.05, 0.95],
-                target: [0.55, 0.02, 0.0],
-                up: [0.0, 0.0, 1.0],
-                fov_y_deg: 45.0,
-                near: 0.1,
-                far: 3.0,
-            },
-            (ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _), _) => p.camera,
-            (ActorKind::Human(_), _) => robot_profile(&scene_robot).camera,
-        };
+        let camera = camera(scene, &actor.kind, domain, &scene_robot);
         let mut world = World {
+            kind,
             scene,
             task: task.clone(),
             domain,
@@ -430,12 +212,12 @@ impl World {
             chosen: None,
             steps_in_goal: 0,
             contact_pose: None,
-            last_gripper_close: scene == SceneKind::Placing,
+            last_gripper_close: scene.starts_holding(),
             ever_closed: false,
             seed,
             down: rotation,
         };
-        if scene == SceneKind::Placing {
+        if scene.starts_holding() {
             world.grasp(0, true)?;
         }
         // Let the objects settle on the table.
@@ -448,7 +230,7 @@ impl World {
 
     /// The scene.
     pub fn scene(&self) -> SceneKind {
-        self.scene
+        self.kind
     }
 
     /// The task.
@@ -549,6 +331,17 @@ impl World {
         self.object_pose(i).translation[2] < -FELL_OFF_DEPTH
     }
 
+    /// Planar distance object `i` has moved from its start.
+    pub fn moved(&self, i: usize) -> f64 {
+        planar_distance(self.object_pose(i).translation, self.objects[i].start)
+    }
+
+    /// Control steps the target spent in the scene's goal region (sim-push; see
+    /// [`SceneOutcome::in_goal`](crate::outcome::SceneOutcome::in_goal)).
+    pub fn steps_in_goal(&self) -> usize {
+        self.steps_in_goal
+    }
+
     /// Gripper opening in `[0, 1]`.
     pub fn gripper_opening(&self) -> f64 {
         self.actor.opening
@@ -589,39 +382,32 @@ impl World {
         self.containers.len()
     }
 
-    /// The robot state vector (zeros for a human actor).
+    /// The robot state vector (zeros for a human actor); see [`Scene::state_layout`].
     pub fn state(&self) -> Result<Vec<f32>> {
-        let dim = self.scene.state_dim();
+        let layout = self.scene.state_layout();
+        let dim = layout.dim();
         if self.is_human() {
             return Ok(vec![0.0; dim]);
         }
         let mut s = Vec::with_capacity(dim);
-        if self.scene == SceneKind::SimPush {
+        if layout.joints > 0 {
             s.extend(self.actor.q.iter().map(|v| *v as f32));
             s.extend(self.actor.qdot.iter().map(|v| *v as f32));
         }
         s.extend_from_slice(&self.gripper_points()?);
-        if self.scene == SceneKind::PickPlace {
+        if layout.opening {
             s.push(self.actor.opening as f32);
         }
         if s.len() != dim {
             return Err(SimError::Unsupported(format!(
-                "{} has {} joints; sim-push needs 7",
+                "{} has {} joints; {} needs {}",
                 self.actor.arm.name(),
-                self.actor.q.len()
+                self.actor.q.len(),
+                self.scene.name(),
+                layout.joints
             )));
         }
         Ok(s)
-    }
-
-    /// Renders the current frame (depth where the scene is RGB-D).
-    pub fn render(&self) -> Result<Image> {
-        Ok(render(
-            &self.render_scene()?,
-            &self.camera,
-            self.config.resolution,
-            self.scene.has_depth(),
-        )?)
     }
 
     /// The current observation.
@@ -634,159 +420,11 @@ impl World {
         })
     }
 
-    /// Everything visible, as a render scene.
-    pub fn render_scene(&self) -> Result<RenderScene> {
-        let mut objs = Vec::with_capacity(32);
-        let r = &self.room;
-        objs.push(SceneObject {
-            shape: Shape::Cuboid {
-                half_extents: [0.45, 0.65, 0.02],
-            },
-            placement: Placement::at([0.55, 0.0, -0.02]),
-            material: r.table,
-        });
-        objs.push(SceneObject {
-            shape: Shape::Cuboid {
-                half_extents: [3.0, 3.0, 0.01],
-            },
-            placement: Placement::at([0.5, 0.0, -0.76]),
-            material: r.floor,
-        });
-        objs.push(SceneObject {
-            shape: Shape::Cuboid {
-                half_extents: [0.02, 3.0, 1.6],
-            },
-            placement: Placement::at([1.7, 0.0, 0.2]),
-            material: r.wall,
-        });
-        if let Domain::HumanOtherRoom { .. } = self.domain {
-            objs.push(SceneObject {
-                shape: Shape::Cuboid {
-                    half_extents: [3.0, 0.02, 1.6],
-                },
-                placement: Placement::at([0.5, 1.2, 0.2]),
-                material: r.wall,
-            });
-        }
-        match self.scene {
-            SceneKind::Pushing => {
-                let grey = Material::solid([0.78, 0.78, 0.8]);
-                let x_axis = Placement {
-                    translation: [0.53, LEFT_GRIPPER_Y as f32, LEFT_GRIPPER_RADIUS as f32],
-                    rotation: [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]],
-                };
-                objs.push(SceneObject {
-                    shape: Shape::Capsule {
-                        radius: LEFT_GRIPPER_RADIUS as f32,
-                        half_length: 0.22,
-                    },
-                    placement: x_axis,
-                    material: grey,
-                });
-                objs.push(SceneObject {
-                    shape: Shape::Cuboid {
-                        half_extents: [0.045, 0.035, 0.025],
-                    },
-                    placement: Placement::at([0.8, LEFT_GRIPPER_Y as f32, 0.025]),
-                    material: Material::solid([0.25, 0.25, 0.27]),
-                });
-            }
-            SceneKind::SimPush => {
-                let g = SIM_PUSH_GOAL;
-                objs.push(SceneObject {
-                    shape: Shape::Cylinder {
-                        radius: 0.05,
-                        half_length: 0.002,
-                    },
-                    placement: Placement::at([g[0] as f32, g[1] as f32, 0.002]),
-                    material: Material::solid([0.9, 0.9, 0.9]),
-                });
-            }
-            _ => {}
-        }
-        for c in &self.containers {
-            for (centre, half) in container_parts(c) {
-                objs.push(SceneObject {
-                    shape: Shape::Cuboid {
-                        half_extents: [half[0] as f32, half[1] as f32, half[2] as f32],
-                    },
-                    placement: Placement::at([
-                        centre[0] as f32,
-                        centre[1] as f32,
-                        centre[2] as f32,
-                    ]),
-                    material: c.spec.material,
-                });
-            }
-        }
-        for o in &self.objects {
-            let pose = from_rapier(self.phys.bodies[o.body].position());
-            let shape = match o.spec.shape {
-                ObjectShape::Box { half_extents: h } => Shape::Cuboid {
-                    half_extents: [h[0] as f32, h[1] as f32, h[2] as f32],
-                },
-                ObjectShape::Cylinder {
-                    radius,
-                    half_height,
-                } => Shape::Cylinder {
-                    radius: radius as f32,
-                    half_length: half_height as f32,
-                },
-            };
-            objs.push(SceneObject {
-                shape,
-                placement: Placement {
-                    translation: render_translation(&pose),
-                    rotation: render_rotation(&pose),
-                },
-                material: o.spec.material,
-            });
-        }
-        for s in self.actor.world_shapes()? {
-            let shape = match s.geometry {
-                Geometry::Box { half_extents: h } => Shape::Cuboid {
-                    half_extents: [h[0] as f32, h[1] as f32, h[2] as f32],
-                },
-                Geometry::Sphere { radius } => Shape::Ball {
-                    radius: radius as f32,
-                },
-                Geometry::Capsule {
-                    radius,
-                    half_length,
-                } => Shape::Capsule {
-                    radius: radius as f32,
-                    half_length: half_length as f32,
-                },
-                Geometry::Cylinder {
-                    radius,
-                    half_length,
-                } => Shape::Cylinder {
-                    radius: radius as f32,
-                    half_length: half_length as f32,
-                },
-            };
-            let material = Material::solid(s.rgb.unwrap_or([0.6, 0.6, 0.62]));
-            objs.push(SceneObject {
-                shape,
-                placement: Placement {
-                    translation: render_translation(&s.pose),
-                    rotation: render_rotation(&s.pose),
-                },
-                material,
-            });
-        }
-        Ok(RenderScene {
-            objects: objs,
-            background: r.sky,
-            lighting: self.lighting,
-        })
-    }
-
     /// Applies a policy's action: a 6-D world-frame gripper twist `[v; w]` (pushing, placing,
     /// pick-place) or 7 joint velocities (sim-push), plus the gripper command where the scene
     /// has one, and advances one control step.
     pub fn apply(&mut self, action: &daml_core::Action) -> Result<()> {
-        let dim = self.scene.action_dim();
+        let dim = self.scene.control().dim();
         if action.command.len() != dim {
             return Err(SimError::InvalidAction {
                 scene: self.scene.name().into(),
@@ -803,14 +441,15 @@ impl World {
             });
         }
         let c: Vec<f64> = action.command.iter().map(|v| f64::from(*v)).collect();
-        if self.scene == SceneKind::SimPush {
-            self.step_joint_velocities(&c)
-        } else {
-            let twist = Twist {
-                linear: [c[0], c[1], c[2]],
-                angular: [c[3], c[4], c[5]],
-            };
-            self.step_twist(&twist, action.gripper_close)
+        match self.scene.control() {
+            Control::JointVelocities => self.step_joint_velocities(&c),
+            Control::Twist => {
+                let twist = Twist {
+                    linear: [c[0], c[1], c[2]],
+                    angular: [c[3], c[4], c[5]],
+                };
+                self.step_twist(&twist, action.gripper_close)
+            }
         }
     }
 
@@ -919,7 +558,7 @@ impl World {
     /// still descending onto the item catches it, as a real one would (the fingers take about
     /// half a second to close).
     fn grasp_if_between_fingers(&mut self) -> Result<()> {
-        if self.scene != SceneKind::PickPlace
+        if !self.scene.grasps_between_fingers()
             || self.held.is_some()
             || !self.last_gripper_close
             || self.actor.opening <= self.grasp_opening(0)
@@ -968,16 +607,14 @@ impl World {
         Ok(())
     }
 
+    /// Bookkeeping after every step: what was chosen, the first contact, the goal region.
     fn track(&mut self) -> Result<()> {
-        let pushing = matches!(self.scene, SceneKind::Pushing | SceneKind::SimPush);
+        let pushing = self.scene.targets() == Targets::Objects;
         if self.chosen.is_none() {
             if pushing {
                 // The object moved furthest, if any moved past the threshold this step.
                 self.chosen = (0..self.objects.len())
-                    .map(|i| {
-                        let p = self.object_pose(i).translation;
-                        (i, planar_distance(p, self.objects[i].start))
-                    })
+                    .map(|i| (i, self.moved(i)))
                     .filter(|(_, d)| *d > CHOSEN_DISPLACEMENT)
                     .max_by(|a, b| a.1.total_cmp(&b.1))
                     .map(|(i, _)| i);
@@ -985,30 +622,17 @@ impl World {
                 self.chosen = self.container_at(self.object_pose(0).translation);
             }
         }
-        for i in 0..self.objects.len() {
-            let p = self.object_pose(i).translation;
-            if i == 0
-                && self.contact_pose.is_none()
-                && matches!(self.scene, SceneKind::Pushing | SceneKind::SimPush)
-                && planar_distance(p, self.objects[0].start) > 0.005
-            {
-                self.contact_pose = Some(self.gripper_points()?);
-            }
+        if pushing
+            && !self.objects.is_empty()
+            && self.contact_pose.is_none()
+            && self.moved(0) > 0.005
+        {
+            self.contact_pose = Some(self.gripper_points()?);
         }
-        if self.scene == SceneKind::SimPush {
-            let p = self.object_pose(0).translation;
-            let sq = (p[0] - SIM_PUSH_GOAL[0]).powi(2) + (p[1] - SIM_PUSH_GOAL[1]).powi(2);
-            if sq < SIM_PUSH_GOAL_SQ {
-                self.steps_in_goal += 1;
-            }
+        if self.scene.in_goal(self) {
+            self.steps_in_goal += 1;
         }
         Ok(())
-    }
-
-    /// Distance from object `i`'s edge (toward +y) to the left gripper (pushing).
-    pub fn gap_to_left_gripper(&self, i: usize) -> f64 {
-        let p = self.object_pose(i).translation;
-        (LEFT_GRIPPER_Y - LEFT_GRIPPER_RADIUS) - (p[1] + self.objects[i].spec.shape.half_width_y())
     }
 
     /// Index of the container whose footprint holds point `p`, if any (with a 1 cm margin).
@@ -1023,119 +647,39 @@ impl World {
 
     /// The outcome of the episode so far.
     pub fn outcome(&self) -> Outcome {
-        let moved =
-            |i: usize| planar_distance(self.object_pose(i).translation, self.objects[i].start);
-        let (kind, reason) = match self.scene {
-            SceneKind::Pushing => {
-                let two = self.objects.len() > 1;
-                let target_in =
-                    !self.fell_off(0) && self.gap_to_left_gripper(0) <= PUSH_GOAL_DISTANCE;
-                let distractor_in =
-                    two && !self.fell_off(1) && self.gap_to_left_gripper(1) <= PUSH_GOAL_DISTANCE;
-                let distractor_moved = two && moved(1) > 0.03;
-                if target_in && !distractor_in {
-                    (
-                        OutcomeKind::Success,
-                        "target pushed to the left gripper".to_string(),
-                    )
-                } else if distractor_in || distractor_moved || self.chosen == Some(1) {
-                    // Evidence that the distractor was chosen; hovering near it is not.
-                    (
-                        OutcomeKind::MisidentifiedTask,
-                        if self.fell_off(1) {
-                            "distractor pushed off the table".to_string()
-                        } else if distractor_in {
-                            "distractor pushed to the left gripper".to_string()
-                        } else {
-                            format!("distractor moved {:.3} m", moved(1))
-                        },
-                    )
-                } else {
-                    (
-                        OutcomeKind::ControlFailure,
-                        if self.chosen.is_none() {
-                            "no object moved".to_string()
-                        } else if self.fell_off(0) {
-                            "target pushed off the table".to_string()
-                        } else {
-                            format!(
-                                "target {:.3} m short of the goal",
-                                self.gap_to_left_gripper(0) - PUSH_GOAL_DISTANCE
-                            )
-                        },
-                    )
-                }
-            }
-            SceneKind::Placing | SceneKind::PickPlace => {
-                let p = self.object_pose(0).translation;
-                let in_container = if self.held.is_some() {
-                    None
-                } else {
-                    self.container_at(p)
-                };
-                let released_over = self
-                    .release_point
-                    .and_then(|r| self.container_at([r[0], r[1], 0.0]));
-                match (in_container, released_over) {
-                    (Some(0), _) => (
-                        OutcomeKind::Success,
-                        "object in the target container".into(),
-                    ),
-                    (Some(i), _) => (
-                        OutcomeKind::MisidentifiedTask,
-                        format!("object in distractor container {i}"),
-                    ),
-                    (None, Some(i)) if i != 0 => (
-                        OutcomeKind::MisidentifiedTask,
-                        format!("released over distractor container {i}"),
-                    ),
-                    _ => (
-                        OutcomeKind::ControlFailure,
-                        if self.held.is_some() {
-                            "object still held".into()
-                        } else if self.scene == SceneKind::PickPlace && self.contact_pose.is_none()
-                        {
-                            if self.ever_closed {
-                                "object never picked up: the gripper closed away from it".into()
-                            } else {
-                                "object never picked up: the gripper never closed".into()
-                            }
-                        } else {
-                            "object missed the containers".into()
-                        },
-                    ),
-                }
-            }
-            SceneKind::SimPush => {
-                if self.steps_in_goal >= SIM_PUSH_GOAL_STEPS {
-                    (
-                        OutcomeKind::Success,
-                        format!("target in the goal region for {} steps", self.steps_in_goal),
-                    )
-                } else if self.objects.len() > 1 && moved(1) > 0.03 && moved(1) > moved(0) {
-                    (
-                        OutcomeKind::MisidentifiedTask,
-                        if self.fell_off(1) {
-                            "distractor pushed off the table".to_string()
-                        } else {
-                            format!("distractor moved {:.3} m", moved(1))
-                        },
-                    )
-                } else {
-                    (
-                        OutcomeKind::ControlFailure,
-                        if self.chosen.is_none() {
-                            "no object moved".to_string()
-                        } else if self.fell_off(0) {
-                            "target pushed off the table".to_string()
-                        } else {
-                            format!("target in the goal region for {} steps", self.steps_in_goal)
-                        },
-                    )
-                }
-            }
+        self.scene.outcome(self)
+    }
+}
+
+/// `p` moved by the episode's start jitter (3 draws from `rng`: ±3 cm in x and y, ±2 cm in z).
+fn jittered(p: [f64; 3], rng: &mut ChaCha8Rng) -> [f64; 3] {
+    let jitter = [
+        rng.random_range(-0.03..0.03),
+        rng.random_range(-0.03..0.03),
+        rng.random_range(-0.02..0.02),
+    ];
+    [p[0] + jitter[0], p[1] + jitter[1], p[2] + jitter[2]]
+}
+
+/// The camera of an episode: the other room's own camera, else the scene's, else the robot's
+/// (for a human actor, the robot whose scene it is).
+fn camera(scene: &dyn Scene, actor: &ActorKind, domain: Domain, scene_robot: &str) -> Camera {
+    if let Domain::HumanOtherRoom { .. } = domain {
+        return Camera {
+            eye: [0.55, -0.95, 0.6],
+            target: [0.55, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+            fov_y_deg: 48.0,
+            near: 0.1,
+            far: 3.5,
         };
-        Outcome { kind, reason }
+    }
+    if let Some(c) = scene.camera() {
+        return c;
+    }
+    match actor {
+        ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _) => p.camera,
+        ActorKind::Human(_) => robot_profile(scene_robot).camera,
     }
 }
 
@@ -1150,6 +694,7 @@ fn clamp_norm(v: &mut [f64; 3], max: f64) {
 mod tests {
     use super::*;
     use crate::objects::Split;
+    use crate::outcome::OutcomeKind;
     use crate::task::sample_task;
 
     /// The PR2 in a held-out task of `scene` (its default object set), task and world seeded
