@@ -58,6 +58,9 @@ pub struct Phase {
     pub done: bool,
     /// Whether `pos` is for the grip point (else the tool point).
     pub grip: bool,
+    /// Whether a human's move to `pos` arcs up by the demonstrator's lift (the first phase's
+    /// always does).
+    pub lifts: bool,
 }
 
 impl Phase {
@@ -71,6 +74,7 @@ impl Phase {
             hold: 0,
             done: false,
             grip: false,
+            lifts: false,
         }
     }
 
@@ -199,7 +203,7 @@ impl Expert {
                 } else {
                     d.sway
                 };
-                let arc = if self.phase == 0 || p.grip && matches!(self.phase, 4) {
+                let arc = if self.phase == 0 || p.lifts {
                     d.lift
                 } else {
                     0.0

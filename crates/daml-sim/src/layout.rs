@@ -22,8 +22,7 @@ pub trait SceneLayout {
     fn start_position(&self, human: bool) -> [f64; 3];
 
     /// The gripper's opening in `[0, 1]` at the start (`human`: a human hand).
-    fn start_opening(&self, human: bool) -> f64 {
-        let _ = human;
+    fn start_opening(&self, _human: bool) -> f64 {
         0.0
     }
 

@@ -12,6 +12,8 @@
 //! Sawyer, a URDF from a file, or a human arm; the arm itself is drawn from the same
 //! kinematics by `daml-render`.
 //!
+//! * [`Scene`]: what makes a scene (layout, expert phases, outcome, render choices); the four
+//!   scenes are in [`scenes`], one file each, and [`SceneKind::scene`] is their registry.
 //! * [`objects`]: the procedural object and container library with fixed splits.
 //! * [`domain`]: robot / human-same-view / human-other-room, backgrounds, lighting.
 //! * [`demonstrators`]: the human pool (training and held-out evaluation demonstrators).

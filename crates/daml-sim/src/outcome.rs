@@ -12,8 +12,7 @@ pub trait SceneOutcome {
 
     /// Whether the task's goal region holds the target now; counted once per control step
     /// into [`World::steps_in_goal`] (sim-push).
-    fn in_goal(&self, world: &World) -> bool {
-        let _ = world;
+    fn in_goal(&self, _world: &World) -> bool {
         false
     }
 }

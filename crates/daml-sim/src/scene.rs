@@ -6,13 +6,13 @@
 //!
 //! * [`Scene`] (here): its name and the data it produces (episode length, action, state,
 //!   which demonstrators can show it);
-//! * [`SceneTask`](crate::task::SceneTask): what a task of the scene holds;
-//! * [`SceneLayout`](crate::layout::SceneLayout): what it builds (objects, containers and
+//! * [`SceneTask`]: what a task of the scene holds;
+//! * [`SceneLayout`]: what it builds (objects, containers and
 //!   their placement, the actor's start pose and gripper opening);
-//! * [`SceneView`](crate::view::SceneView): its render-related choices (camera, props,
+//! * [`SceneView`]: its render-related choices (camera, props,
 //!   depth);
-//! * [`SceneExpert`](crate::expert::SceneExpert): the scripted expert's phases;
-//! * [`SceneOutcome`](crate::outcome::SceneOutcome): success and the failure's reason.
+//! * [`SceneExpert`]: the scripted expert's phases;
+//! * [`SceneOutcome`]: success and the failure's reason.
 //!
 //! Optional hooks have default methods; the scenes themselves are in [`crate::scenes`].
 

@@ -459,12 +459,7 @@ mod tests {
 
     #[test]
     fn role_rotations_show_every_scene_with_each_of_its_objects_as_the_target() {
-        for scene in [
-            SceneKind::Pushing,
-            SceneKind::SimPush,
-            SceneKind::Placing,
-            SceneKind::PickPlace,
-        ] {
+        for scene in SceneKind::ALL {
             let per_target = SimSource::new(SimSourceConfig {
                 scene,
                 ..Default::default()
@@ -546,10 +541,12 @@ mod tests {
 
     #[test]
     fn generates_a_small_pushing_dataset_deterministically() {
-        let mut sim = SimConfig::default();
-        sim.resolution = daml_render::Resolution {
-            width: 24,
-            height: 24,
+        let sim = SimConfig {
+            resolution: daml_render::Resolution {
+                width: 24,
+                height: 24,
+            },
+            ..Default::default()
         };
         let src = SimSource::new(SimSourceConfig {
             sim,

@@ -123,31 +123,9 @@ impl World {
         config.validate()?;
         let kind = task.scene;
         let scene = kind.scene();
-        if scene.robot_only() && !matches!(actor, ActorSpec::Robot { .. }) {
-            return Err(SimError::Unsupported(format!(
-                "{} has robot demonstrations only (no domain shift)",
-                scene.name()
-            )));
-        }
-        if domain.is_human() != matches!(actor, ActorSpec::Human { .. }) {
-            return Err(SimError::Unsupported(format!(
-                "domain {} needs a {} actor",
-                domain.name(),
-                if domain.is_human() { "human" } else { "robot" }
-            )));
-        }
-        let mut phys = PhysicsWorld::new();
-        phys.gravity = Vector::new(0.0, 0.0, -9.81);
-        phys.integration_parameters.dt = (config.control_dt() / config.substeps as f64) as f32;
+        check_actor(scene, domain, &actor)?;
+        let mut phys = table(config);
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1a70_0000);
-
-        // The table (top at z = 0), then the scene's fixtures, objects and containers.
-        phys.colliders.insert(
-            ColliderBuilder::cuboid(0.45, 0.65, 0.02)
-                .translation(Vector::new(0.55, 0.0, -0.02))
-                .friction(0.5)
-                .build(),
-        );
         let mut layout = Layout::new(&mut phys);
         scene.lay_out(task, &mut rng, &mut layout)?;
         let Layout {
@@ -155,43 +133,7 @@ impl World {
             containers,
             ..
         } = layout;
-
-        // The actor, its start pose and the camera.
-        let human = matches!(actor, ActorSpec::Human { .. });
-        let start_position = jittered(scene.start_position(human), &mut rng);
-        let (actor_kind, arm, scene_robot) = match actor {
-            ActorSpec::Robot { name, arm } => (ActorKind::Robot(robot_profile(&name)), arm, name),
-            ActorSpec::Kinesthetic { name, demonstrator } => (
-                ActorKind::Kinesthetic(robot_profile(&name), demonstrator),
-                None,
-                name,
-            ),
-            ActorSpec::Human {
-                demonstrator,
-                robot,
-            } => (ActorKind::Human(demonstrator), None, robot),
-        };
-        let rotation = match &actor_kind {
-            ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _) => p.down,
-            ActorKind::Human(_) => human_hand_down(),
-        };
-        let start = Pose {
-            translation: start_position,
-            rotation,
-        };
-        let actor = Actor::new(
-            actor_kind,
-            arm,
-            &start,
-            scene.start_opening(human),
-            scene.solid_hand(),
-            &mut phys,
-        )?;
-        let rotation = if human {
-            actor.tool_pose()?.rotation
-        } else {
-            rotation
-        };
+        let (actor, down, scene_robot) = start_actor(scene, actor, &mut rng, &mut phys)?;
         let camera = camera(scene, &actor.kind, domain, &scene_robot);
         let mut world = World {
             kind,
@@ -215,7 +157,7 @@ impl World {
             last_gripper_close: scene.starts_holding(),
             ever_closed: false,
             seed,
-            down: rotation,
+            down,
         };
         if scene.starts_holding() {
             world.grasp(0, true)?;
@@ -649,6 +591,79 @@ impl World {
     pub fn outcome(&self) -> Outcome {
         self.scene.outcome(self)
     }
+}
+
+/// Refuses an actor the scene or the domain does not take.
+fn check_actor(scene: &dyn Scene, domain: Domain, actor: &ActorSpec) -> Result<()> {
+    if scene.robot_only() && !matches!(actor, ActorSpec::Robot { .. }) {
+        return Err(SimError::Unsupported(format!(
+            "{} has robot demonstrations only (no domain shift)",
+            scene.name()
+        )));
+    }
+    if domain.is_human() != matches!(actor, ActorSpec::Human { .. }) {
+        return Err(SimError::Unsupported(format!(
+            "domain {} needs a {} actor",
+            domain.name(),
+            if domain.is_human() { "human" } else { "robot" }
+        )));
+    }
+    Ok(())
+}
+
+/// A physics world at the configured substep with the table (top at z = 0) in it.
+fn table(config: &SimConfig) -> PhysicsWorld {
+    let mut phys = PhysicsWorld::new();
+    phys.gravity = Vector::new(0.0, 0.0, -9.81);
+    phys.integration_parameters.dt = (config.control_dt() / config.substeps as f64) as f32;
+    phys.colliders.insert(
+        ColliderBuilder::cuboid(0.45, 0.65, 0.02)
+            .translation(Vector::new(0.55, 0.0, -0.02))
+            .friction(0.5)
+            .build(),
+    );
+    phys
+}
+
+/// The actor at the scene's (jittered) start pose, with the tool orientation the experts
+/// keep and the name of the robot whose scene it is.
+fn start_actor(
+    scene: &dyn Scene,
+    actor: ActorSpec,
+    rng: &mut ChaCha8Rng,
+    phys: &mut PhysicsWorld,
+) -> Result<(Actor, [[f64; 3]; 3], String)> {
+    let human = matches!(actor, ActorSpec::Human { .. });
+    let translation = jittered(scene.start_position(human), rng);
+    let (kind, arm, scene_robot) = match actor {
+        ActorSpec::Robot { name, arm } => (ActorKind::Robot(robot_profile(&name)), arm, name),
+        ActorSpec::Kinesthetic { name, demonstrator } => (
+            ActorKind::Kinesthetic(robot_profile(&name), demonstrator),
+            None,
+            name,
+        ),
+        ActorSpec::Human {
+            demonstrator,
+            robot,
+        } => (ActorKind::Human(demonstrator), None, robot),
+    };
+    let rotation = match &kind {
+        ActorKind::Robot(p) | ActorKind::Kinesthetic(p, _) => p.down,
+        ActorKind::Human(_) => human_hand_down(),
+    };
+    let start = Pose {
+        translation,
+        rotation,
+    };
+    let opening = scene.start_opening(human);
+    let actor = Actor::new(kind, arm, &start, opening, scene.solid_hand(), phys)?;
+    // A human wrist takes the orientation its arm allows; the expert keeps that one.
+    let down = if human {
+        actor.tool_pose()?.rotation
+    } else {
+        rotation
+    };
+    Ok((actor, down, scene_robot))
 }
 
 /// `p` moved by the episode's start jitter (3 draws from `rng`: ±3 cm in x and y, ±2 cm in z).

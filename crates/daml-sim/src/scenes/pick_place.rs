@@ -131,7 +131,10 @@ impl SceneExpert for PickPlace {
                 ..g([item[0], item[1], grip_z], true, 0.05, 1.0)
             }),
             3 => Some(g([item[0], item[1], 0.18], true, 0.15, 0.03)),
-            4 => Some(g([c[0], c[1], 0.18], true, 0.2, 0.015)),
+            4 => Some(Phase {
+                lifts: true,
+                ..g([c[0], c[1], 0.18], true, 0.2, 0.015)
+            }),
             5 => Some(g(drop, true, 0.15, 0.01)),
             6 => Some(Phase {
                 hold: 4,
