@@ -18,7 +18,9 @@
 //! 2, 1, 1; `s122`: strides 1, 2, 2), `placing` (0|1:
 //! the placing analog, three static squares and a small item carried onto the target; see
 //! `Problem::placing`; identification chance is then 50 % against the swapped task), `null`
-//! (0|1: `PolicyConfig::soft_argmax_null`).
+//! (0|1: `PolicyConfig::soft_argmax_null`), `pairwise` (0|1: the temporal loss's
+//! `pairwise_distances`, squared distances between every two channels' points), `adapt`
+//! (`all`|`gate`: `PolicyConfig::adapted_params`).
 
 #[path = "../tests/support/mod.rs"]
 mod support;
@@ -62,6 +64,14 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 }
                 "placing" => o.placing = flag(v),
                 "null" => o.null = flag(v),
+                "pairwise" => o.pairwise = flag(v),
+                "adapt" => {
+                    o.adapted = match v {
+                        "all" => daml_nn::AdaptedParams::All,
+                        "gate" => daml_nn::AdaptedParams::FeatureGate,
+                        _ => return Err(bad(k, v)),
+                    }
+                }
                 _ => return Err(format!("unknown key '{k}'")),
             },
         }

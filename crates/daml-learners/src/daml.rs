@@ -76,6 +76,14 @@ pub struct DamlConfig {
     /// when 1, so the cache keys of runs made before the option existed stay valid.
     #[serde(skip_serializing_if = "is_one")]
     pub task_threads: usize,
+    /// Feed a zero robot state to the inner step when its demo is a robot demo with actions
+    /// (MIL, the `bc` loss), as a human video's inner step always is (the authors'
+    /// `--zero_state`): the behavioural-cloning loss of the inner demo can then not be
+    /// lowered through the state input, only through what the policy sees. Default false
+    /// (the demo's own states; left out of the serialised config, so earlier cache keys stay
+    /// valid).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub zero_inner_state: bool,
 }
 
 fn is_one(v: &usize) -> bool {
@@ -97,6 +105,7 @@ impl Default for DamlConfig {
             adam: AdamConfig::default(),
             seed: 0,
             task_threads: 1,
+            zero_inner_state: false,
         }
     }
 }
@@ -484,8 +493,12 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
                     AdaptationLoss::<B>::name(&*self.loss)
                 ))
             })?;
+            let mut observations = daml_core::robot_observations(&demos, &self.device);
+            if self.config.zero_inner_state {
+                observations.state = observations.state.zeros_like();
+            }
             Ok((
-                daml_core::robot_observations(&demos, &self.device),
+                observations,
                 Some(daml_core::robot_targets(&demos, &self.device)),
             ))
         } else {

@@ -17,6 +17,9 @@ fn tiny_config(loss: &str, inner_steps: usize) -> DamlConfig {
         "temporal" => {
             serde_json::json!({"layers": [{"filters": 4, "kernel": 3}, {"filters": 3, "kernel": 1}], "bias": true})
         }
+        "temporal-pairwise" => {
+            serde_json::json!({"layers": [{"filters": 4, "kernel": 3}, {"filters": 3, "kernel": 1}], "bias": true, "pairwise_distances": true})
+        }
         _ => serde_json::json!({"outputs": 3}),
     };
     DamlConfig {
@@ -44,7 +47,7 @@ fn tiny_config(loss: &str, inner_steps: usize) -> DamlConfig {
             ..PolicyConfig::default()
         },
         loss: LossSelection {
-            name: loss.into(),
+            name: loss.trim_end_matches("-pairwise").into(),
             options,
         },
         inner_steps,
@@ -117,6 +120,11 @@ fn temporal_loss_k2_matches_finite_differences() {
 }
 
 #[test]
+fn temporal_loss_on_pairwise_distances_matches_finite_differences() {
+    check("temporal-pairwise", 1);
+}
+
+#[test]
 fn linear_loss_k1_matches_finite_differences() {
     check("linear", 1);
 }
@@ -186,4 +194,36 @@ fn a_meta_batch_split_over_threads_has_the_whole_batchs_gradient() {
         ..whole_config
     };
     assert!(Daml::<B>::new(zero, &device).is_err());
+}
+
+#[test]
+fn a_zero_inner_state_makes_the_mil_step_blind_to_the_inner_demos_states() {
+    let device = Default::default();
+    let mut batch = dummy_meta_batch(2, 4, 6, 2, 2, 21);
+    for t in &mut batch.tasks {
+        t.inner_actions = Some(t.robot.clone());
+    }
+    let mut other = batch.clone();
+    for t in &mut other.tasks {
+        let demo = t.inner_actions.as_mut().unwrap();
+        demo.states.data.iter_mut().for_each(|s| *s += 0.5);
+    }
+    let gradients = |zero_inner_state: bool, batch: &daml_core::MetaBatch| {
+        let config = DamlConfig {
+            loss: LossSelection {
+                name: "bc".into(),
+                options: serde_json::Value::Null,
+            },
+            zero_inner_state,
+            ..tiny_config("linear", 1)
+        };
+        flat(
+            &Daml::<B>::new(config, &device)
+                .unwrap()
+                .meta_gradients(batch)
+                .unwrap(),
+        )
+    };
+    assert_eq!(gradients(true, &batch), gradients(true, &other));
+    assert_ne!(gradients(false, &batch), gradients(false, &other));
 }

@@ -31,6 +31,14 @@ pub struct TemporalLossConfig {
     pub on_hidden: bool,
     /// Learned biases in the temporal convolutions.
     pub bias: bool,
+    /// Also feed the feature head the squared distance between every two channels' feature
+    /// points at each time step (`C^2` more inputs for `C` channels). Not in the paper: it
+    /// lets the loss read a relation between objects, such as the item that ends in one
+    /// still container, which a stack of linear maps of the positions followed by an L2
+    /// norm can only form through products of its outputs. Default false (and then left out
+    /// of the serialised options, so earlier runs' cache keys stay valid).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub pairwise_distances: bool,
 }
 
 impl Default for TemporalLossConfig {
@@ -53,6 +61,7 @@ impl Default for TemporalLossConfig {
             on_features: true,
             on_hidden: true,
             bias: false,
+            pairwise_distances: false,
         }
     }
 }
@@ -62,9 +71,12 @@ impl Default for TemporalLossConfig {
 pub struct TemporalLoss {
     config: TemporalLossConfig,
     specs: Vec<ParamSpec>,
-    /// For each head (f, h): (weight index, bias index) per layer.
-    heads: Vec<(Head, Vec<(usize, Option<usize>)>)>,
+    /// For each head (f, h): its layers' parameter indices.
+    heads: Vec<(Head, Vec<LayerParams>)>,
 }
+
+/// A temporal layer's (weight index, bias index) in psi.
+type LayerParams = (usize, Option<usize>);
 
 #[derive(Debug, Clone, Copy)]
 enum Head {
@@ -98,10 +110,21 @@ impl TemporalLoss {
         if !config.on_features && !config.on_hidden {
             return bad("at least one of on_features and on_hidden must be true");
         }
+        if config.pairwise_distances && (!config.on_features || !feature_dim.is_multiple_of(2)) {
+            return bad(
+                "pairwise_distances needs on_features and feature points (x, y) per channel",
+            );
+        }
+        let channels = feature_dim / 2;
+        let features_in = if config.pairwise_distances {
+            feature_dim + channels * channels
+        } else {
+            feature_dim
+        };
         let mut specs = Vec::new();
         let mut heads = Vec::new();
         for (head, name, dim, on) in [
-            (Head::Features, "features", feature_dim, config.on_features),
+            (Head::Features, "features", features_in, config.on_features),
             (Head::Hidden, "hidden", hidden_dim, config.on_hidden),
         ] {
             if !on {
@@ -150,6 +173,23 @@ pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLos
     )?))
 }
 
+/// `[N, T, 2C]` feature points laid out `[x_1..x_C, y_1..y_C]` -> `[N, T, C*C]`, the squared
+/// distance between the points of every two channels (tensor ops only, so exact at every
+/// autodiff level).
+fn pairwise_squared_distances<B: Backend>(features: Tensor<B, 3>) -> Tensor<B, 3> {
+    let [n, t, f] = features.dims();
+    let c = f / 2;
+    // [N, T, 2, C]: axis 2 is the coordinate.
+    let points = features.reshape([n, t, 2, c]);
+    let rows: Tensor<B, 5> = points.clone().unsqueeze_dim::<5>(4);
+    let cols: Tensor<B, 5> = points.unsqueeze_dim::<5>(3);
+    // [N, T, 2, C, C] -> sum over the coordinate -> [N, T, C*C].
+    (rows - cols)
+        .powi_scalar(2)
+        .sum_dim(2)
+        .reshape([n, t, c * c])
+}
+
 impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
     fn name(&self) -> &str {
         "temporal"
@@ -163,6 +203,10 @@ impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
         let mut total: Option<Tensor<B, 1>> = None;
         for (head, layers) in &self.heads {
             let mut x = match head {
+                Head::Features if self.config.pairwise_distances => {
+                    let f = input.features.clone();
+                    Tensor::cat(vec![f.clone(), pairwise_squared_distances(f)], 2)
+                }
                 Head::Features => input.features.clone(),
                 Head::Hidden => input.hidden.clone(),
             };

@@ -120,6 +120,33 @@ pub struct PolicyConfig {
     /// runs made before the option existed stay valid).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub soft_argmax_null: bool,
+    /// Which parameters the inner step updates (default `all`, as in the paper;
+    /// `feature_gate`: only the feature gate, which then needs `feature_gate = true`). Not in
+    /// the paper. Left out of the serialised config at its default, so the cache keys of runs
+    /// made before the option existed stay valid.
+    #[serde(skip_serializing_if = "AdaptedParams::is_all")]
+    pub adapted_params: AdaptedParams,
+}
+
+/// The parameters DAML's inner step updates ([`PolicyConfig::adapted_params`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdaptedParams {
+    /// Every layer's weights, the bias transformation and the feature gate (the paper's
+    /// MAML step).
+    #[default]
+    All,
+    /// Only the per-channel feature gate: the inner step can only choose which channels'
+    /// feature points count, so a step that does not identify the task cannot disturb the
+    /// rest of the policy either.
+    FeatureGate,
+}
+
+impl AdaptedParams {
+    /// Whether this is the default, [`AdaptedParams::All`].
+    pub fn is_all(&self) -> bool {
+        *self == AdaptedParams::All
+    }
 }
 
 /// The starting point of the first conv layer.
@@ -173,6 +200,7 @@ impl Default for PolicyConfig {
             first_conv_init: FirstConvInit::Random,
             feature_gate: false,
             soft_argmax_null: false,
+            adapted_params: AdaptedParams::All,
         }
     }
 }
@@ -271,6 +299,9 @@ impl PolicyConfig {
                 ));
             }
         }
+        if self.adapted_params == AdaptedParams::FeatureGate && !self.feature_gate {
+            return bad("adapted_params = \"feature_gate\" needs feature_gate = true".into());
+        }
         if let Some(scale) = self.soft_argmax_scale {
             if !(scale.is_finite() && scale > 0.0) {
                 return bad(format!("soft_argmax_scale must be positive, got {scale}"));
@@ -357,6 +388,7 @@ mod tests {
         // Cache keys hash the serialised config: a new option at its default keeps them.
         let plain = serde_json::to_string(&PolicyConfig::default()).unwrap();
         assert!(!plain.contains("soft_argmax_null"), "{plain}");
+        assert!(!plain.contains("adapted_params"), "{plain}");
         let on = PolicyConfig {
             soft_argmax_null: true,
             ..PolicyConfig::default()

@@ -15,7 +15,8 @@ mod policy;
 pub mod weights;
 
 pub use config::{
-    ActionHeadConfig, AuxPose, ConvLayerConfig, FirstConvInit, PolicyConfig, RegressionLoss,
+    ActionHeadConfig, AdaptedParams, AuxPose, ConvLayerConfig, FirstConvInit, PolicyConfig,
+    RegressionLoss,
 };
 pub use frame_stats::{FrameSpec, FrameStatsBackend};
 pub use patches::{col2im_reference, im2col_reference, PatchBackend, PatchSpec};

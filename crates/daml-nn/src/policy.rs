@@ -23,7 +23,7 @@ use crate::ops::{
     conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax, spatial_soft_argmax_null,
 };
 use crate::patches::PatchBackend;
-use crate::{ActionHeadConfig, AuxPose, NnError, PolicyConfig, RegressionLoss};
+use crate::{ActionHeadConfig, AdaptedParams, AuxPose, NnError, PolicyConfig, RegressionLoss};
 
 /// Lowest and highest log standard deviation of a mixture mode.
 const LOG_STD_RANGE: (f32, f32) = (-6.0, 3.0);
@@ -214,6 +214,11 @@ impl ConvPolicy {
         let gripper = config
             .gripper
             .then(|| s.dense("gripper", width, 1, glorot(width)));
+        if config.adapted_params == AdaptedParams::FeatureGate {
+            for (i, spec) in s.0.iter_mut().enumerate() {
+                spec.adapt = Some(i) == feature_gate;
+            }
+        }
         Ok(ConvPolicy {
             config,
             specs: s.0.into(),

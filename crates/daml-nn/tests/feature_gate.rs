@@ -99,3 +99,29 @@ fn a_gate_value_scales_its_channels_x_and_y() {
         }
     }
 }
+
+#[test]
+fn adapting_only_the_gate_leaves_every_other_parameter_to_meta_training() {
+    let config = PolicyConfig {
+        adapted_params: daml_nn::AdaptedParams::FeatureGate,
+        ..policy(true).config().clone()
+    };
+    let gate_only = ConvPolicy::new(config.clone()).unwrap();
+    let adapted: Vec<String> = gate_only
+        .specs()
+        .iter()
+        .filter(|s| s.adapt)
+        .map(|s| s.name.clone())
+        .collect();
+    assert_eq!(adapted, ["feature_gate"]);
+    // The default adapts the layers as well.
+    let all = policy(true);
+    assert!(all.specs().iter().filter(|s| s.adapt).count() > 1);
+    // Without a gate there is nothing to adapt: a clear configuration error.
+    let err = ConvPolicy::new(PolicyConfig {
+        feature_gate: false,
+        ..config
+    })
+    .expect_err("gate-only adaptation without a gate must be refused");
+    assert!(err.to_string().contains("feature_gate = true"), "{err}");
+}

@@ -63,6 +63,10 @@ pub struct Problem {
     pub placing: bool,
     /// `PolicyConfig::soft_argmax_null`.
     pub null: bool,
+    /// The temporal loss's `pairwise_distances` option.
+    pub pairwise: bool,
+    /// `PolicyConfig::adapted_params`.
+    pub adapted: daml_nn::AdaptedParams,
 }
 
 impl Default for Problem {
@@ -82,6 +86,8 @@ impl Default for Problem {
             strides: None,
             placing: false,
             null: false,
+            pairwise: false,
+            adapted: daml_nn::AdaptedParams::All,
         }
     }
 }
@@ -322,6 +328,7 @@ pub fn config(o: &Problem) -> DamlConfig {
             soft_argmax_scale: Some(4.0),
             feature_gate: o.gate,
             soft_argmax_null: o.null,
+            adapted_params: o.adapted,
             action_head: if o.mixture {
                 ActionHeadConfig::Mixture {
                     modes: 20,
@@ -336,7 +343,11 @@ pub fn config(o: &Problem) -> DamlConfig {
         },
         loss: LossSelection {
             name: o.loss.clone(),
-            options: serde_json::Value::Null,
+            options: if o.pairwise {
+                serde_json::json!({ "pairwise_distances": true })
+            } else {
+                serde_json::Value::Null
+            },
         },
         inner_lr: o.alpha,
         learn_inner_lr: true,
