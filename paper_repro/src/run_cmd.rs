@@ -429,7 +429,7 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("out/table1-{}", config.preset)));
-    let table = table1::run_on::<B>(
+    let table = table1::run_on::<B, _>(
         &config,
         &RunOptions {
             out: out.clone(),

@@ -12,14 +12,13 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{anyhow, Context, Result};
 use daml_core::Registry;
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{evaluate, train, Condition, LearnerConstructor};
 
-use crate::{out_cell_path, write_atomic, CellPlan, CellResult};
+use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError};
 
 /// A cell to run.
 pub(crate) struct PendingCell<'a> {
@@ -68,7 +67,7 @@ pub(crate) fn run_cells<B: PatchBackend>(
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
-            .context("building a cell's thread pool")?;
+            .map_err(|e| RunnerError::Cells(format!("building a cell's thread pool: {e}")))?;
         while !failed.load(Ordering::SeqCst) {
             let i = next.fetch_add(1, Ordering::SeqCst);
             let Some(cell) = cells.get(i) else { break };
@@ -80,7 +79,8 @@ pub(crate) fn run_cells<B: PatchBackend>(
             }
             *results[i]
                 .lock()
-                .map_err(|_| anyhow!("a cell's result lock was poisoned"))? = Some(result);
+                .map_err(|_| RunnerError::Cells("a cell's result lock was poisoned".into()))? =
+                Some(result);
         }
         Ok(())
     };
@@ -88,17 +88,25 @@ pub(crate) fn run_cells<B: PatchBackend>(
         let handles: Vec<_> = (0..workers).map(|_| s.spawn(worker)).collect();
         handles
             .into_iter()
-            .map(|h| h.join().map_err(|_| anyhow!("a cell's thread panicked"))?)
+            .map(|h| {
+                h.join()
+                    .map_err(|_| RunnerError::Cells("a cell's thread panicked".into()))?
+            })
             .collect::<Result<Vec<()>>>()
     })?;
     let mut finished = Vec::with_capacity(cells.len());
     for (cell, slot) in cells.iter().zip(results) {
         let result = slot
             .into_inner()
-            .map_err(|_| anyhow!("a cell's result lock was poisoned"))?;
+            .map_err(|_| RunnerError::Cells("a cell's result lock was poisoned".into()))?;
         match result {
             Some(r) => finished.push(r?),
-            None => return Err(anyhow!("cell {} did not run", cell.name)),
+            None => {
+                return Err(RunnerError::Cells(format!(
+                    "cell {} did not run",
+                    cell.name
+                )))
+            }
         }
     }
     Ok(finished)
@@ -130,7 +138,10 @@ fn run_cell<B: PatchBackend>(
         ctx.losses,
         &device,
     )
-    .with_context(|| format!("meta-training {name} in {}", run_dir.display()))?;
+    .map_err(|source| RunnerError::Pipeline {
+        context: format!("meta-training {name} in {}", run_dir.display()),
+        source: Box::new(source),
+    })?;
     eprintln!(
         "{prefix}trained {} iterations ({:.2} it/s){}",
         report.iterations,
@@ -154,7 +165,10 @@ fn run_cell<B: PatchBackend>(
         ctx.losses,
         &device,
     )
-    .with_context(|| format!("evaluating {name}"))?;
+    .map_err(|source| RunnerError::Pipeline {
+        context: format!("evaluating {name}"),
+        source: Box::new(source),
+    })?;
     eprintln!(
         "{prefix}success {}/{} ({:.1}%; paper {})",
         summary.counts.success,
@@ -191,10 +205,11 @@ fn run_cell<B: PatchBackend>(
         fingerprint: cell.fingerprint.clone(),
         eval: Some(summary),
     };
-    write_atomic(
-        &out_cell_path(out, name),
-        &serde_json::to_vec_pretty(&result)?,
-    )?;
+    let bytes = serde_json::to_vec_pretty(&result).map_err(|e| RunnerError::Serialise {
+        what: "a cell result",
+        reason: e.to_string(),
+    })?;
+    write_atomic(&out_cell_path(out, name), &bytes)?;
     Ok(result)
 }
 
@@ -205,10 +220,12 @@ fn copy_outputs(out: &Path, name: &str, run_dir: &Path) -> Result<()> {
         out.join("curves").join(format!("{name}.png")),
     )];
     let eval_dir = run_dir.join("eval");
-    for entry in
-        std::fs::read_dir(&eval_dir).with_context(|| format!("reading {}", eval_dir.display()))?
-    {
-        let path = entry?.path();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RunnerError::Io { path, source }
+    };
+    for entry in std::fs::read_dir(&eval_dir).map_err(io(&eval_dir))? {
+        let path = entry.map_err(io(&eval_dir))?.path();
         if path.extension().is_some_and(|e| e == "gif") {
             if let Some(file) = path.file_name() {
                 let dst = out
@@ -220,9 +237,9 @@ fn copy_outputs(out: &Path, name: &str, run_dir: &Path) -> Result<()> {
     }
     for (src, dst) in copies {
         if let Some(dir) = dst.parent() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(io(dir))?;
         }
-        std::fs::copy(&src, &dst).with_context(|| format!("copying {}", src.display()))?;
+        std::fs::copy(&src, &dst).map_err(io(&src))?;
     }
     Ok(())
 }

@@ -1,0 +1,943 @@
+//! The experiment runner of the paper's tables: an experiment crate (Table 1, ...) gives its
+//! presets, scenes, paper numbers and caption through [`Experiment`]; the runner does the
+//! rest, for every cell (scene x row) of a preset:
+//!
+//! 1. generate the scene's dataset (cached in `OUT/data/<scene>-<hash of the data settings>`;
+//!    an existing dataset is completed, not regenerated),
+//! 2. meta-train (`OUT/runs/<scene>__<row>`; a killed run resumes from its checkpoint),
+//! 3. evaluate on the held-out objects (`OUT/runs/<scene>__<row>/eval`),
+//! 4. copy its learning curve to `OUT/curves/` and its rollout GIFs to `OUT/rollouts/`,
+//! 5. record the cell in `OUT/cells/<scene>__<row>.json` with a fingerprint of its settings
+//!    (data, train and eval, the world revision and the backend); a finished cell with the
+//!    same fingerprint is reused, so a killed run continues where it stopped,
+//!
+//! and writes the table as `OUT/<id>.json` and `OUT/<id>.md` ([`Experiment::ID`]).
+//!
+//! Every dataset the remaining cells need is made first; the cells then run one after
+//! another, or [`RunOptions::jobs`] at a time, each on one thread (bitwise the same results).
+//!
+//! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`:
+//! `daml`, `contextual`, `da-lstm`; or [`run_with`] with a user's own learners registered in
+//! it). Rows whose learner is not registered are listed in the table as not implemented, with
+//! the paper's number beside them and no measured value. Every row is evaluated with the same
+//! controls (unadapted, shuffled, oracle) when the eval settings ask for them.
+//!
+//! The baselines share DAML's architecture: a row with `policy_from_daml = true` gets the
+//! cell's resolved `train.daml.policy` table as its `learner_options.<learner>.policy` (under any
+//! `[train.learner_options.<learner>]` table of the preset, which may change single fields
+//! and sets the learner's own options: `hidden` of `contextual`, `lstm_hidden` of `da-lstm`).
+//!
+//! Config resolution: each cell's `data`, `train` and `eval` tables are the preset's base
+//! tables, deep-merged with the scene's `[scene.<name>.*]` overrides and then the row's
+//! `loss`; the result is checked against the [`DataConfig`] and the pipeline's
+//! `deny_unknown_fields` configs before anything runs.
+
+use std::collections::BTreeMap;
+use std::marker::PhantomData;
+use std::path::{Path, PathBuf};
+
+use daml_core::Registry;
+use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
+use daml_losses::LossConstructor;
+use daml_nn::PatchBackend;
+use daml_pipeline::{
+    build_learner, builtin_learners, read_run_config, CpuBackend, EvalConfig, LearnerConstructor,
+    TrainConfig,
+};
+use daml_render::Resolution;
+use daml_sim::{SceneKind, SimConfig, SimSource, SimSourceConfig, TrainingTasks};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+mod cells;
+mod error;
+mod table;
+
+pub use error::{Result, RunnerError};
+pub use table::{CellResult, Table};
+
+/// What an experiment crate gives the runner: its presets, its scenes (the table's columns),
+/// the paper's numbers and the table's caption. Implemented by a unit struct
+/// (`#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]`) that names the experiment in
+/// [`ExperimentConfig`] and [`Table`].
+pub trait Experiment: std::fmt::Debug + Clone + PartialEq + 'static {
+    /// Short name: the stem of the table's files (`OUT/<id>.json`, `OUT/<id>.md`) and the
+    /// name of its configs in errors (`table1`).
+    const ID: &'static str;
+    /// The table's name in messages (`Table 1`).
+    const NAME: &'static str;
+    /// The shipped presets, `(name, TOML text)`, embedded with `include_str!`.
+    const PRESETS: &'static [(&'static str, &'static str)];
+    /// The scenes a preset may use, in the table's column order (`daml_sim::SceneKind` names).
+    const SCENES: &'static [&'static str];
+    /// The paper's number for a row key and scene, in percent.
+    fn paper_number(row_key: &str, scene: &str) -> Option<f64>;
+    /// The first line of the markdown table (what is measured, under which preset and seed).
+    fn caption(preset: &str, seed: u64) -> String;
+}
+
+/// Dataset settings of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DataConfig {
+    /// Image width (default 64).
+    pub width: usize,
+    /// Image height (default 64).
+    pub height: usize,
+    /// Robot demos per task and as many human demos (default 5).
+    pub demos_per_task: u32,
+    /// Training tasks (default `None`: one per training object of the library).
+    pub train_tasks: Option<usize>,
+    /// Validation tasks (default `None`: all).
+    pub validation_tasks: Option<usize>,
+    /// Held-out tasks recorded in the dataset (default `None`: all; evaluation records its
+    /// own human demos, so these are only for inspection).
+    pub held_out_tasks: Option<usize>,
+    /// Human domains (default `[human-same-view]`: humans filmed from the robot's view).
+    pub human_domains: Vec<DataDomain>,
+    /// Base seed of the dataset (default 0).
+    pub seed: u64,
+    /// How the meta-training tasks are drawn (default `per_target`; `role_rotations`: every
+    /// training scene with each of its objects as the target, see
+    /// [`daml_sim::TrainingTasks`]). Left out of the serialised settings when the default, so
+    /// dataset hashes and cell fingerprints made before the option existed stay valid.
+    #[serde(skip_serializing_if = "TrainingTasks::is_per_target")]
+    pub training_tasks: TrainingTasks,
+    /// The robot whose demos are recorded (default `pr2`, teleoperated; `sawyer`:
+    /// kinesthetic, see `daml_sim::SimSource`). Left out of the serialised settings when the
+    /// default, so dataset hashes and cell fingerprints made before the option existed stay
+    /// valid.
+    #[serde(skip_serializing_if = "is_default_robot")]
+    pub robot: String,
+}
+
+/// The robot of [`DataConfig::default`].
+pub const DEFAULT_ROBOT: &str = "pr2";
+
+fn is_default_robot(robot: &str) -> bool {
+    robot == DEFAULT_ROBOT
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        DataConfig {
+            width: 64,
+            height: 64,
+            demos_per_task: 5,
+            train_tasks: None,
+            validation_tasks: None,
+            held_out_tasks: None,
+            human_domains: vec![DataDomain::HumanSameView],
+            seed: 0,
+            training_tasks: TrainingTasks::PerTarget,
+            robot: DEFAULT_ROBOT.into(),
+        }
+    }
+}
+
+/// One row of a table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowConfig {
+    /// Short key (`daml-temporal`, `daml-linear`, `da-lstm`, `contextual`; used in paths and
+    /// to find the paper's number).
+    pub key: String,
+    /// Label printed in the table.
+    pub label: String,
+    /// Learner name in the learner registry (`daml`, `contextual`, `da-lstm`, or a user's
+    /// own).
+    pub learner: String,
+    /// Adaptation loss of the DAML rows (any registered loss).
+    #[serde(default)]
+    pub loss: Option<String>,
+    /// Give the row's learner the cell's resolved `train.daml.policy` table as its
+    /// `learner_options.<learner>.policy` (default false; set for the baselines, which share
+    /// DAML's conv stack, soft-argmax and heads). Left out of the serialised row when false,
+    /// so the fingerprints of cells made before the option existed stay valid.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub policy_from_daml: bool,
+}
+
+/// Per-scene overrides, deep-merged into the base tables.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneOverrides {
+    /// Overrides of [`DataConfig`].
+    pub data: toml::Table,
+    /// Overrides of the pipeline's `TrainConfig`.
+    pub train: toml::Table,
+    /// Overrides of the pipeline's `EvalConfig`.
+    pub eval: toml::Table,
+}
+
+/// A preset of experiment `E`: its scenes, rows and the settings of every cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, bound = "")]
+pub struct ExperimentConfig<E> {
+    /// Preset name.
+    pub preset: String,
+    /// Seed of every training run (written into each run's config and the results).
+    pub seed: u64,
+    /// Scenes (columns), out of the experiment's [`Experiment::SCENES`].
+    pub scenes: Vec<String>,
+    /// Rows.
+    pub rows: Vec<RowConfig>,
+    /// Base dataset settings ([`DataConfig`]).
+    #[serde(default)]
+    pub data: toml::Table,
+    /// Base meta-training settings (the pipeline's `TrainConfig`).
+    #[serde(default)]
+    pub train: toml::Table,
+    /// Base evaluation settings (the pipeline's `EvalConfig`).
+    #[serde(default)]
+    pub eval: toml::Table,
+    /// Per-scene overrides.
+    #[serde(default)]
+    pub scene: BTreeMap<String, SceneOverrides>,
+    /// The experiment (not part of the file).
+    #[serde(skip)]
+    pub experiment: PhantomData<fn() -> E>,
+}
+
+/// The fully resolved settings of one cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellPlan {
+    /// Scene.
+    pub scene: String,
+    /// The row.
+    pub row: RowConfig,
+    /// Whether the row's learner is registered.
+    pub implemented: bool,
+    /// Dataset.
+    pub data: DataConfig,
+    /// Meta-training.
+    pub train: TrainConfig,
+    /// Evaluation.
+    pub eval: EvalConfig,
+}
+
+impl CellPlan {
+    /// `scene__row`: the cell's run folder and cell file name.
+    pub fn name(&self) -> String {
+        format!("{}__{}", self.scene, self.row.key)
+    }
+}
+
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// For a row with `policy_from_daml` whose learner is not DAML: `learner_options.<learner>.policy` set to the
+/// cell's resolved `daml.policy` table (the preset's base and scene overrides), so that a
+/// baseline shares DAML's conv stack, soft-argmax, heads and sizes, scene by scene. It is
+/// merged *under* the preset's own tables, so a preset's `[train.learner_options.<learner>.policy]`
+/// still overrides single fields. Empty for DAML rows and when no `daml.policy` is given.
+fn shared_policy(learner: &str, train: &[&toml::Table]) -> toml::Table {
+    let mut merged = toml::Table::new();
+    for t in train {
+        merge(&mut merged, t);
+    }
+    let policy = merged
+        .get("daml")
+        .and_then(|d| d.get("policy"))
+        .and_then(|p| p.as_table());
+    let mut shared = toml::Table::new();
+    if let (false, Some(policy)) = (learner == "daml", policy) {
+        let mut options = toml::Table::new();
+        options.insert("policy".into(), policy.clone().into());
+        let mut by_name = toml::Table::new();
+        by_name.insert(learner.into(), options.into());
+        shared.insert("learner_options".into(), by_name.into());
+    }
+    shared
+}
+
+fn resolve<T: serde::de::DeserializeOwned>(
+    tables: &[&toml::Table],
+    what: &str,
+    origin: &str,
+) -> Result<T> {
+    let mut t = toml::Table::new();
+    for o in tables {
+        merge(&mut t, o);
+    }
+    toml::Value::Table(t)
+        .try_into()
+        .map_err(|source| RunnerError::Toml {
+            context: format!("{origin}: invalid {what} settings"),
+            source: Box::new(source),
+        })
+}
+
+fn config_error(message: String) -> RunnerError {
+    RunnerError::Config(message)
+}
+
+impl<E: Experiment> ExperimentConfig<E> {
+    /// A shipped preset by name.
+    pub fn preset(name: &str) -> Result<Self> {
+        let text = E::PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| {
+                let names: Vec<&str> = E::PRESETS.iter().map(|p| p.0).collect();
+                config_error(format!(
+                    "unknown {} preset '{name}' (available: {})",
+                    E::ID,
+                    names.join(", ")
+                ))
+            })?;
+        Self::parse(text, &format!("preset {name}"))
+    }
+
+    /// Reads a preset file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| RunnerError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks a preset (against the built-in learners); `origin` names it in
+    /// errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        let c: Self = toml::from_str(text).map_err(|source| RunnerError::Toml {
+            context: format!("{origin}: invalid {} config", E::ID),
+            source: Box::new(source),
+        })?;
+        c.plan(origin)?;
+        Ok(c)
+    }
+
+    /// Keeps only the given scenes (columns), for example to run the pushing cells alone.
+    pub fn only_scenes(mut self, scenes: &[String]) -> Result<Self> {
+        for s in scenes {
+            if !self.scenes.contains(s) {
+                return Err(config_error(format!(
+                    "scene '{s}' is not in preset {} ({})",
+                    self.preset,
+                    self.scenes.join(", ")
+                )));
+            }
+        }
+        self.scenes.retain(|s| scenes.contains(s));
+        self.scene.retain(|k, _| scenes.contains(k));
+        Ok(self)
+    }
+
+    /// Replaces the DAML rows by one DAML row with adaptation loss `loss`.
+    pub fn with_loss(mut self, loss: &str) -> Self {
+        self.rows.retain(|r| r.learner != "daml");
+        self.rows.push(RowConfig {
+            key: format!("daml-{loss}"),
+            label: format!("DAML, {loss} loss"),
+            learner: "daml".into(),
+            loss: Some(loss.into()),
+            policy_from_daml: false,
+        });
+        self
+    }
+
+    /// Keeps only the rows of learner `learner` (`paper_repro table1 --learner`).
+    pub fn only_learner(mut self, learner: &str) -> Result<Self> {
+        self.rows.retain(|r| r.learner == learner);
+        if self.rows.is_empty() {
+            return Err(config_error(format!(
+                "preset {} has no row with learner '{learner}'",
+                self.preset
+            )));
+        }
+        Ok(self)
+    }
+
+    /// Resolves every cell's settings, with the built-in learners as the implemented ones
+    /// (errors name the preset and the section).
+    pub fn plan(&self, origin: &str) -> Result<Vec<CellPlan>> {
+        self.plan_with(origin, &builtin_learners::<CpuBackend>().names())
+    }
+
+    /// Resolves every cell's settings; rows whose learner is in `learners` are implemented.
+    pub fn plan_with(&self, origin: &str, learners: &[&str]) -> Result<Vec<CellPlan>> {
+        if self.scenes.is_empty() || self.rows.is_empty() {
+            return Err(config_error(format!(
+                "{origin}: scenes and rows must not be empty"
+            )));
+        }
+        for s in &self.scenes {
+            if !E::SCENES.contains(&s.as_str()) {
+                return Err(config_error(format!(
+                    "{origin}: scene '{s}' is not a {} scene ({})",
+                    E::NAME,
+                    E::SCENES.join(", ")
+                )));
+            }
+        }
+        for k in self.scene.keys() {
+            if !self.scenes.contains(k) {
+                return Err(config_error(format!(
+                    "{origin}: [scene.{k}] overrides a scene that is not in `scenes`"
+                )));
+            }
+        }
+        let mut keys = std::collections::BTreeSet::new();
+        for r in &self.rows {
+            if !keys.insert(&r.key)
+                || r.key.is_empty()
+                || !r
+                    .key
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+            {
+                return Err(config_error(format!(
+                    "{origin}: row key '{}' is empty, repeated or not a plain name",
+                    r.key
+                )));
+            }
+        }
+        let empty = SceneOverrides::default();
+        let mut plans = Vec::new();
+        for scene in &self.scenes {
+            let o = self.scene.get(scene).unwrap_or(&empty);
+            let data: DataConfig = resolve(&[&self.data, &o.data], "data", origin)?;
+            let eval: EvalConfig = resolve(&[&self.eval, &o.eval], "eval", origin)?;
+            for row in &self.rows {
+                let mut row_t = toml::Table::new();
+                row_t.insert("learner".into(), row.learner.clone().into());
+                row_t.insert("seed".into(), toml::Value::Integer(self.seed as i64));
+                if let Some(l) = &row.loss {
+                    let mut loss = toml::Table::new();
+                    loss.insert("name".into(), l.clone().into());
+                    let mut daml = toml::Table::new();
+                    daml.insert("loss".into(), loss.into());
+                    row_t.insert("daml".into(), daml.into());
+                }
+                let implemented = learners.contains(&row.learner.as_str());
+                let shared = if row.policy_from_daml {
+                    shared_policy(&row.learner, &[&self.train, &o.train])
+                } else {
+                    toml::Table::new()
+                };
+                let cell = format!("{origin}: scene {scene}, row {}", row.key);
+                let mut train: TrainConfig =
+                    resolve(&[&shared, &self.train, &o.train, &row_t], "train", &cell)?;
+                // Only the row's own learner reads its entry: the others' are left out, so a
+                // DAML cell's config (and its cache fingerprint) does not change when a
+                // preset configures the baselines.
+                train.learner_options.retain(|name, _| *name == row.learner);
+                if implemented {
+                    train.validate().map_err(|source| RunnerError::Pipeline {
+                        context: cell,
+                        source: Box::new(source),
+                    })?;
+                }
+                plans.push(CellPlan {
+                    scene: scene.clone(),
+                    row: row.clone(),
+                    implemented,
+                    data: data.clone(),
+                    train,
+                    eval: eval.clone(),
+                });
+            }
+        }
+        Ok(plans)
+    }
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Progress bars on stderr (shown only while one cell runs at a time).
+    pub progress: bool,
+    /// Cells meta-trained and evaluated at the same time (1: one after another). With more
+    /// than one, each cell runs on one thread (its own rayon pool of one thread; also set
+    /// `MATMUL_NUM_THREADS=1` before the process's first matrix product, as `paper_repro
+    /// table1 --jobs` does, or the cells' matrix products share one pool of all cores). The
+    /// results are bitwise those of a sequential run.
+    pub jobs: usize,
+}
+
+/// Version of what a cached cell holds and how it was measured: bumped when a cell of the
+/// same settings would come out differently (2: evaluation controls, per-episode choice, the
+/// evidence-based misidentification rule), so older cells are recomputed.
+const CELL_FORMAT: u32 = 2;
+
+fn serialise_error(what: &'static str) -> impl FnOnce(serde_json::Error) -> RunnerError {
+    move |e| RunnerError::Serialise {
+        what,
+        reason: e.to_string(),
+    }
+}
+
+/// A cell's cache key: its plan (data, train and eval settings), the world revision, the
+/// cell format and the backend that trains and evaluates it (runs on another backend are not
+/// bitwise the same).
+pub fn fingerprint(plan: &CellPlan, backend: &str) -> Result<String> {
+    let bytes = serde_json::to_vec(&(plan, daml_sim::WORLD_REVISION, CELL_FORMAT, backend))
+        .map_err(serialise_error("a cell plan"))?;
+    let d = Sha256::digest(bytes);
+    Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+}
+
+/// The dataset folder of a scene, `OUT/data/<scene>-<hash>`: keyed by the data settings and
+/// the world's revision, so a dataset the simulator would now generate differently is not
+/// reused.
+pub fn data_dir(out: &Path, scene: &str, data: &DataConfig) -> Result<PathBuf> {
+    let d = Sha256::digest(
+        serde_json::to_vec(&(data, daml_sim::WORLD_REVISION))
+            .map_err(serialise_error("data settings"))?,
+    );
+    let h: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
+    Ok(out.join("data").join(format!("{scene}-{h}")))
+}
+
+/// Where a cell's result is cached.
+fn out_cell_path(out: &Path, name: &str) -> PathBuf {
+    out.join("cells").join(format!("{name}.json"))
+}
+
+/// The cached result of a cell, when one with the plan's fingerprint exists.
+fn cached_cell<B: PatchBackend>(
+    cell_path: &Path,
+    plan: &CellPlan,
+    device: &B::Device,
+) -> Result<Option<CellResult>> {
+    let fp = fingerprint(plan, &B::name(device))?;
+    Ok(std::fs::read(cell_path)
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<CellResult>(&bytes).ok())
+        .filter(|c| c.fingerprint == fp))
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    daml_data::hash::write_atomic(path, bytes).map_err(|source| RunnerError::Data {
+        context: format!("writing {}", path.display()),
+        source: Box::new(source),
+    })
+}
+
+/// Generates (or completes) a scene's dataset; returns its directory.
+pub fn ensure_dataset(
+    out: &Path,
+    scene: &str,
+    data: &DataConfig,
+    progress: bool,
+) -> Result<PathBuf> {
+    let dir = data_dir(out, scene, data)?;
+    let sim_error = |source| RunnerError::Sim {
+        context: format!("the {scene} dataset"),
+        source: Box::new(source),
+    };
+    let source = SimSource::new(SimSourceConfig {
+        scene: SceneKind::parse(scene).map_err(sim_error)?,
+        robot: data.robot.clone(),
+        sim: SimConfig {
+            resolution: Resolution {
+                width: data.width,
+                height: data.height,
+            },
+            ..SimConfig::default()
+        },
+        human_domains: Some(data.human_domains.clone()),
+        training_tasks: data.training_tasks,
+        ..Default::default()
+    })
+    .map_err(sim_error)?;
+    let config = GenerateConfig {
+        seed: data.seed,
+        demos_per_task: data.demos_per_task,
+        tasks: TaskLimits {
+            train: data.train_tasks,
+            validation: data.validation_tasks,
+            held_out: data.held_out_tasks,
+        },
+        human_domains: data.human_domains.clone(),
+        progress,
+    };
+    let report = generate(&source, &config, &dir).map_err(|source| RunnerError::Data {
+        context: format!("generating the {scene} dataset in {}", dir.display()),
+        source: Box::new(source),
+    })?;
+    if !report.failures.is_empty() {
+        let first = report.failures[0].to_string();
+        return Err(config_error(format!(
+            "{}: {} demos could not be generated (first: {first}); rerun to retry",
+            dir.display(),
+            report.failures.len()
+        )));
+    }
+    if report.written > 0 {
+        eprintln!(
+            "  data: {} demos written, {} kept, {:.0} frames/s -> {}",
+            report.written,
+            report.skipped,
+            report.frames_per_second(),
+            dir.display()
+        );
+    }
+    Ok(dir)
+}
+
+/// Runs (or completes) the table with the built-in adaptation losses on the CPU backend.
+pub fn run<E: Experiment>(config: &ExperimentConfig<E>, options: &RunOptions) -> Result<Table<E>> {
+    run_on::<CpuBackend, E>(config, options)
+}
+
+/// Runs (or completes) the table with the built-in adaptation losses on backend `B`
+/// (its default device), for example `daml_pipeline::WgpuBackend` (`paper_repro table1
+/// --backend wgpu`). A cell is reused only by a run on the backend that made it.
+pub fn run_on<B: PatchBackend, E: Experiment>(
+    config: &ExperimentConfig<E>,
+    options: &RunOptions,
+) -> Result<Table<E>> {
+    run_with_losses(config, options, &daml_losses::builtin_losses::<B>())
+}
+
+/// Runs (or completes) the table with the built-in learners, building DAML's adaptation
+/// losses from `losses` (the built-in registry plus a user's own; see CONTRIBUTING.md); the
+/// backend is the registry's, on its default device.
+pub fn run_with_losses<B: PatchBackend, E: Experiment>(
+    config: &ExperimentConfig<E>,
+    options: &RunOptions,
+    losses: &Registry<LossConstructor<B>>,
+) -> Result<Table<E>> {
+    run_with(config, options, &builtin_learners::<B>(), losses)
+}
+
+/// Runs (or completes) the table with the learners of `learners` (the built-in registry
+/// plus a user's own; a row whose learner is not registered is listed as not implemented)
+/// and the adaptation losses of `losses`; the backend is the registries', on its default
+/// device. A cell's learner is built from its options (fitted to the cell's dataset) before
+/// its meta-training starts, so a bad option or an unknown loss stops the table there, with
+/// the cell named; before anything runs, the learner of every finished cell that would be
+/// reused is rebuilt from its run's resolved config, so a table is never completed from
+/// cells whose learner or loss is not registered.
+pub fn run_with<B: PatchBackend, E: Experiment>(
+    config: &ExperimentConfig<E>,
+    options: &RunOptions,
+    learners: &Registry<LearnerConstructor<B>>,
+    losses: &Registry<LossConstructor<B>>,
+) -> Result<Table<E>> {
+    let plans = config.plan_with(&format!("preset {}", config.preset), &learners.names())?;
+    let device = B::Device::default();
+    for plan in plans.iter().filter(|p| p.implemented) {
+        let name = plan.name();
+        if cached_cell::<B>(out_cell_path(&options.out, &name).as_path(), plan, &device)?.is_some()
+        {
+            let run_dir = options.out.join("runs").join(&name);
+            let resolved = read_run_config(&run_dir).map_err(|source| RunnerError::Pipeline {
+                context: format!("finished cell {name}: reading its run config"),
+                source: Box::new(source),
+            })?;
+            build_learner(&resolved, None, learners, losses, &device).map_err(|source| {
+                RunnerError::Pipeline {
+                    context: format!(
+                        "finished cell {name} (learner '{}'): its learner cannot be rebuilt",
+                        plan.row.learner
+                    ),
+                    source: Box::new(source),
+                }
+            })?;
+        }
+    }
+    let out = &options.out;
+    std::fs::create_dir_all(out).map_err(|source| RunnerError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    let config_text = toml::to_string(config).map_err(|e| RunnerError::Serialise {
+        what: "the config",
+        reason: e.to_string(),
+    })?;
+    write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
+    let mut table = Table::<E> {
+        preset: config.preset.clone(),
+        seed: config.seed,
+        scenes: config.scenes.clone(),
+        rows: config
+            .rows
+            .iter()
+            .map(|r| (r.key.clone(), r.label.clone()))
+            .collect(),
+        cells: Vec::new(),
+        experiment: PhantomData,
+    };
+    // Finished and unimplemented cells first; the others are run below, at most
+    // `options.jobs` at a time, after every dataset they need exists.
+    let mut slots: Vec<Option<CellResult>> = Vec::with_capacity(plans.len());
+    let mut todo = Vec::new();
+    for (i, plan) in plans.iter().enumerate() {
+        let name = plan.name();
+        let fp = fingerprint(plan, &B::name(&device))?;
+        let cell_path = out_cell_path(out, &name);
+        let paper = E::paper_number(&plan.row.key, &plan.scene);
+        let header = format!(
+            "[{}/{}] {} / {}",
+            i + 1,
+            plans.len(),
+            plan.scene,
+            plan.row.label
+        );
+        if !plan.implemented {
+            eprintln!(
+                "{header}\n  learner '{}' is not registered",
+                plan.row.learner
+            );
+            slots.push(Some(CellResult {
+                scene: plan.scene.clone(),
+                row: plan.row.key.clone(),
+                label: plan.row.label.clone(),
+                status: "not-implemented".into(),
+                success_percent: None,
+                counts: None,
+                controls: BTreeMap::new(),
+                paper_percent: paper,
+                iterations: None,
+                selected: None,
+                seconds: None,
+                run_dir: None,
+                fingerprint: fp,
+                eval: None,
+            }));
+            continue;
+        }
+        if let Some(c) = cached_cell::<B>(&cell_path, plan, &device)? {
+            eprintln!(
+                "{header}\n  finished earlier: {:.1}%",
+                c.success_percent.unwrap_or(f64::NAN)
+            );
+            slots.push(Some(c));
+            continue;
+        }
+        slots.push(None);
+        todo.push(cells::PendingCell {
+            slot: i,
+            header,
+            name,
+            plan,
+            fingerprint: fp,
+            paper,
+            data_dir: PathBuf::new(),
+        });
+    }
+    for cell in &mut todo {
+        cell.data_dir = ensure_dataset(out, &cell.plan.scene, &cell.plan.data, options.progress)?;
+    }
+    let finished = cells::run_cells(
+        &todo,
+        &cells::CellContext {
+            out,
+            progress: options.progress,
+            learners,
+            losses,
+        },
+        options.jobs,
+    )?;
+    for (cell, result) in todo.iter().zip(finished) {
+        slots[cell.slot] = Some(result);
+    }
+    table.cells = slots.into_iter().flatten().collect();
+    write_atomic(
+        &out.join(format!("{}.json", E::ID)),
+        &serde_json::to_vec_pretty(&table).map_err(serialise_error("the table"))?,
+    )?;
+    write_atomic(
+        &out.join(format!("{}.md", E::ID)),
+        table.markdown().as_bytes(),
+    )?;
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use daml_pipeline::ConditionSummary;
+    use daml_sim::OutcomeCounts;
+
+    /// A two-scene experiment with one paper number.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+    struct Toy;
+
+    impl Experiment for Toy {
+        const ID: &'static str = "toy";
+        const NAME: &'static str = "Toy table";
+        const PRESETS: &'static [(&'static str, &'static str)] = &[(
+            "tiny",
+            "preset = \"tiny\"\nseed = 3\nscenes = [\"pushing\"]\n\n[[rows]]\nkey = \"daml-temporal\"\nlabel = \"DAML\"\nlearner = \"daml\"\nloss = \"temporal\"\n\n[data]\nwidth = 32\n",
+        )];
+        const SCENES: &'static [&'static str] = &["placing", "pushing"];
+
+        fn paper_number(row_key: &str, scene: &str) -> Option<f64> {
+            match (row_key, scene) {
+                ("daml-temporal", "pushing") => Some(88.9),
+                ("da-lstm", _) => Some(33.3),
+                _ => None,
+            }
+        }
+
+        fn caption(preset: &str, seed: u64) -> String {
+            format!("Toy (preset `{preset}`, seed {seed})")
+        }
+    }
+
+    fn counts(episodes: usize, success: usize, misidentified_task: usize) -> OutcomeCounts {
+        OutcomeCounts {
+            episodes,
+            success,
+            misidentified_task,
+            control_failure: episodes - success - misidentified_task,
+        }
+    }
+
+    fn measured(counts: OutcomeCounts, controls: BTreeMap<String, ConditionSummary>) -> CellResult {
+        CellResult {
+            scene: "pushing".into(),
+            row: "daml-temporal".into(),
+            label: "DAML, temporal loss".into(),
+            status: "measured".into(),
+            success_percent: Some(100.0 * counts.success_rate()),
+            counts: Some(counts),
+            controls,
+            paper_percent: Some(88.9),
+            iterations: Some(1),
+            selected: None,
+            seconds: None,
+            run_dir: None,
+            fingerprint: String::new(),
+            eval: None,
+        }
+    }
+
+    #[test]
+    fn presets_resolve_and_are_checked_against_the_experiment() {
+        let c = ExperimentConfig::<Toy>::preset("tiny").unwrap();
+        let plans = c.plan("tiny").unwrap();
+        assert_eq!(plans.len(), 1);
+        assert_eq!((plans[0].data.width, plans[0].train.seed), (32, 3));
+        assert_eq!(plans[0].name(), "pushing__daml-temporal");
+        let e = ExperimentConfig::<Toy>::preset("huge")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown toy preset 'huge'") && e.contains("tiny"),
+            "{e}"
+        );
+        let text = Toy::PRESETS[0].1.replace("\"pushing\"", "\"pick-place\"");
+        let e = ExperimentConfig::<Toy>::parse(&text, "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("not a Toy table scene (placing, pushing)"),
+            "{e}"
+        );
+        let text = Toy::PRESETS[0].1.replace("width", "widht");
+        let e = ExperimentConfig::<Toy>::parse(&text, "w.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("w.toml: invalid data settings") && e.contains("widht"),
+            "{e}"
+        );
+        // The experiment marker is not part of the file.
+        let back: ExperimentConfig<Toy> = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn the_robot_is_a_data_setting_left_out_at_its_default() {
+        let default = DataConfig::default();
+        assert_eq!(default.robot, "pr2");
+        let json = serde_json::to_string(&default).unwrap();
+        assert!(!json.contains("robot"), "{json}");
+        let sawyer: DataConfig = toml::from_str("robot = \"sawyer\"").unwrap();
+        assert!(serde_json::to_string(&sawyer)
+            .unwrap()
+            .contains("\"robot\":\"sawyer\""));
+        let out = Path::new("out");
+        assert_ne!(
+            data_dir(out, "placing", &default).unwrap(),
+            data_dir(out, "placing", &sawyer).unwrap()
+        );
+        assert!(toml::from_str::<DataConfig>("robott = \"pr2\"").is_err());
+    }
+
+    #[test]
+    fn markdown_has_every_cell_and_the_paper_numbers() {
+        let t = Table::<Toy> {
+            preset: "x".into(),
+            seed: 0,
+            scenes: Toy::SCENES.iter().map(|s| s.to_string()).collect(),
+            rows: vec![
+                ("da-lstm".into(), "DA-LSTM".into()),
+                ("daml-temporal".into(), "DAML, temporal loss".into()),
+            ],
+            cells: vec![measured(counts(4, 2, 1), BTreeMap::new())],
+            experiment: PhantomData,
+        };
+        let md = t.markdown();
+        assert!(md.starts_with("Toy (preset `x`, seed 0)\n\n| method | placing | pushing |\n"));
+        assert!(
+            md.contains("50.0% 2/4 (1 misidentified, 1 control) (paper 88.9%)"),
+            "{md}"
+        );
+        assert!(md.contains("not run (paper 33.3%)"), "{md}");
+        assert!(md.contains("not run (paper: n/a)"), "{md}");
+        assert_eq!(md.lines().filter(|l| l.starts_with("| ")).count(), 3);
+    }
+
+    #[test]
+    fn markdown_prints_the_controls_beside_the_main_number() {
+        let summary = |n: OutcomeCounts, chosen, chosen_target| ConditionSummary {
+            counts: n,
+            success_rate: n.success_rate(),
+            chosen,
+            chosen_target,
+            chosen_target_rate: (chosen > 0).then(|| chosen_target as f64 / chosen as f64),
+        };
+        let adapted = counts(24, 15, 3);
+        let controls: BTreeMap<String, ConditionSummary> = [
+            ("adapted", summary(adapted, 20, 17)),
+            ("unadapted", summary(counts(24, 10, 4), 16, 8)),
+            ("shuffled", summary(counts(24, 2, 18), 22, 3)),
+            ("oracle", summary(counts(24, 18, 1), 0, 0)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        let t = Table::<Toy> {
+            preset: "x".into(),
+            seed: 0,
+            scenes: vec!["pushing".into()],
+            rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
+            cells: vec![measured(adapted, controls)],
+            experiment: PhantomData,
+        };
+        let md = t.markdown();
+        assert!(
+            md.contains(
+                "62.5% 15/24 (shuffled 8.3%, unadapted 41.7%, oracle 75.0%; 3 misidentified, 6 control) (paper 88.9%)"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "pushing / DAML, temporal loss: adapted 85%, unadapted 50%, shuffled 14%, oracle -"
+            ),
+            "{md}"
+        );
+        // The controls survive a round trip through the table's JSON.
+        let back: Table<Toy> = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
+        assert_eq!(back, t);
+    }
+}

@@ -1,0 +1,186 @@
+//! Cell results and the finished table, in JSON and markdown.
+
+use std::collections::BTreeMap;
+use std::marker::PhantomData;
+
+use daml_pipeline::{Condition, ConditionSummary, EvalSummary};
+use daml_sim::OutcomeCounts;
+use serde::{Deserialize, Serialize};
+
+use crate::Experiment;
+
+/// The result of one cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellResult {
+    /// Scene.
+    pub scene: String,
+    /// Row key.
+    pub row: String,
+    /// Row label.
+    pub label: String,
+    /// `measured` or `not-implemented`.
+    pub status: String,
+    /// Measured success rate in percent.
+    pub success_percent: Option<f64>,
+    /// Outcome counts.
+    pub counts: Option<OutcomeCounts>,
+    /// The evaluated conditions by name (`adapted`, and with controls `unadapted`,
+    /// `shuffled`, `oracle`): outcome counts, success rate and chosen-target rate.
+    #[serde(default)]
+    pub controls: BTreeMap<String, ConditionSummary>,
+    /// The paper's number in percent.
+    pub paper_percent: Option<f64>,
+    /// Meta-training iterations.
+    pub iterations: Option<u64>,
+    /// Iteration of the selected model and its validation loss.
+    pub selected: Option<(u64, f64)>,
+    /// Seconds spent on this cell when it was computed (meta-training and evaluation; its
+    /// dataset is generated before, for every cell of the scene).
+    pub seconds: Option<f64>,
+    /// The run directory, relative to the output folder.
+    pub run_dir: Option<String>,
+    /// Fingerprint of the cell's settings (a cached cell is reused only when it matches).
+    pub fingerprint: String,
+    /// The evaluation summary.
+    pub eval: Option<EvalSummary>,
+}
+
+/// A finished (or partly finished) table of experiment `E`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Table<E> {
+    /// Preset name.
+    pub preset: String,
+    /// Seed.
+    pub seed: u64,
+    /// Scenes (columns).
+    pub scenes: Vec<String>,
+    /// Rows: (key, label).
+    pub rows: Vec<(String, String)>,
+    /// Every cell.
+    pub cells: Vec<CellResult>,
+    /// The experiment (not part of the file).
+    #[serde(skip)]
+    pub experiment: PhantomData<fn() -> E>,
+}
+
+impl<E: Experiment> Table<E> {
+    /// The cell of a scene and row.
+    pub fn cell(&self, scene: &str, row: &str) -> Option<&CellResult> {
+        self.cells.iter().find(|c| c.scene == scene && c.row == row)
+    }
+
+    /// The table in markdown under the experiment's caption, rows by scenes, with the paper's
+    /// number beside every measured one, then the failures, the controls and how often the
+    /// target was chosen first.
+    pub fn markdown(&self) -> String {
+        let mut s = E::caption(&self.preset, self.seed);
+        s.push_str("\n\n| method |");
+        for sc in &self.scenes {
+            s.push_str(&format!(" {sc} |"));
+        }
+        s.push_str("\n|---|");
+        for _ in &self.scenes {
+            s.push_str("---|");
+        }
+        s.push('\n');
+        for (key, label) in &self.rows {
+            s.push_str(&format!("| {label} |"));
+            for sc in &self.scenes {
+                let paper = E::paper_number(key, sc)
+                    .map_or_else(|| "paper: n/a".to_string(), |p| format!("paper {p:.1}%"));
+                let text = match self.cell(sc, key) {
+                    Some(c) if c.status == "measured" => {
+                        let counts = c
+                            .counts
+                            .map_or_else(String::new, |n| format!(" {}/{}", n.success, n.episodes));
+                        format!(
+                            "{:.1}%{counts}{} ({paper})",
+                            c.success_percent.unwrap_or(f64::NAN),
+                            c.controls_text()
+                        )
+                    }
+                    Some(_) => format!("not yet implemented ({paper})"),
+                    None => format!("not run ({paper})"),
+                };
+                s.push_str(&format!(" {text} |"));
+            }
+            s.push('\n');
+        }
+        let failures: Vec<String> = self
+            .cells
+            .iter()
+            .filter_map(|c| {
+                c.counts.map(|n| {
+                    format!(
+                        "{} / {}: {} misidentified task, {} control failure",
+                        c.scene, c.label, n.misidentified_task, n.control_failure
+                    )
+                })
+            })
+            .collect();
+        if !failures.is_empty() {
+            s.push_str("\nFailures: ");
+            s.push_str(&failures.join("; "));
+            s.push('\n');
+        }
+        let chosen: Vec<String> = self
+            .cells
+            .iter()
+            .filter_map(|c| {
+                let rates: Vec<String> = Condition::ALL
+                    .iter()
+                    .filter_map(|k| {
+                        let r = c.controls.get(k.name())?;
+                        Some(format!(
+                            "{} {}",
+                            k.name(),
+                            r.chosen_target_rate
+                                .map_or_else(|| "-".into(), |t| format!("{:.0}%", 100.0 * t))
+                        ))
+                    })
+                    .collect();
+                (!rates.is_empty())
+                    .then(|| format!("{} / {}: {}", c.scene, c.label, rates.join(", ")))
+            })
+            .collect();
+        if !chosen.is_empty() {
+            s.push_str(
+                "\nControls: `shuffled` adapts to a demo of the mirrored task (target and distractor swapped), `unadapted` uses no demo, `oracle` adapts to a robot demo; same placements.\n",
+            );
+            s.push_str(
+                "\nTarget chosen first (of the episodes that chose an object or container): ",
+            );
+            s.push_str(&chosen.join("; "));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+impl CellResult {
+    /// The controls beside the main number, e.g. ` (shuffled 8.3%, unadapted 41.7%, oracle
+    /// 75.0%; 3 misidentified, 6 control)`; empty for a cell without counts.
+    pub fn controls_text(&self) -> String {
+        let Some(n) = self.counts else {
+            return String::new();
+        };
+        let controls: Vec<String> = [Condition::Shuffled, Condition::Unadapted, Condition::Oracle]
+            .iter()
+            .filter_map(|k| {
+                self.controls
+                    .get(k.name())
+                    .map(|c| format!("{} {:.1}%", k.name(), 100.0 * c.success_rate))
+            })
+            .collect();
+        let failures = format!(
+            "{} misidentified, {} control",
+            n.misidentified_task, n.control_failure
+        );
+        if controls.is_empty() {
+            format!(" ({failures})")
+        } else {
+            format!(" ({}; {failures})", controls.join(", "))
+        }
+    }
+}
