@@ -9,19 +9,9 @@
 use daml_core::Action;
 use daml_sim::*;
 
-fn robot() -> ActorSpec {
-    ActorSpec::Robot {
-        name: "pr2".into(),
-        arm: None,
-    }
-}
+mod common;
 
-fn human(id: u32) -> ActorSpec {
-    ActorSpec::Human {
-        demonstrator: demonstrator(id),
-        robot: "pr2".into(),
-    }
-}
+use common::{human, robot};
 
 fn task(kind: SceneKind, seed: u64) -> TaskSpec {
     sample_task(kind, kind.default_object_set(), Split::Train, seed).unwrap()

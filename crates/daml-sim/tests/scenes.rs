@@ -5,19 +5,9 @@ use daml_core::Action;
 use daml_render::fnv1a64;
 use daml_sim::*;
 
-fn robot() -> ActorSpec {
-    ActorSpec::Robot {
-        name: "pr2".into(),
-        arm: None,
-    }
-}
+mod common;
 
-fn human(id: u32) -> ActorSpec {
-    ActorSpec::Human {
-        demonstrator: demonstrator(id),
-        robot: "pr2".into(),
-    }
-}
+use common::{human, robot};
 
 /// Digest of the object poses and joint positions after every step of an expert episode.
 fn rollout_digest(scene: SceneKind, seed: u64) -> u64 {
