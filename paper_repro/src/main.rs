@@ -3,7 +3,8 @@
 //! Subcommands: `bench` (meta-training speed against the JAX reference), `sim` (render
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
-//! evaluation) and `table1` (Table 1 of the paper, from data generation to the table).
+//! evaluation), `table1` and `table2` (Tables 1 and 2 of the paper, from data generation to
+//! the table).
 
 mod backend;
 mod bench_cmd;
@@ -41,7 +42,10 @@ enum Command {
     /// Redraw a run's learning curve (also while it trains).
     Plot(run_cmd::PlotArgs),
     /// Table 1: placing, pushing, pick-and-place from human demos (data, training, evaluation).
-    Table1(run_cmd::Table1Args),
+    Table1(run_cmd::TableArgs),
+    /// Table 2: pushing from human demos filmed in another room, on a seen and two novel
+    /// backgrounds (data, training, evaluation).
+    Table2(run_cmd::TableArgs),
 }
 
 /// mimalloc keeps freed tensor buffers for the next meta-training step; glibc's malloc gives
@@ -60,7 +64,8 @@ fn main() {
         Command::Eval(args) => run_cmd::run_eval(args),
         Command::Export(args) => run_cmd::run_export(args),
         Command::Plot(args) => run_cmd::run_plot(args),
-        Command::Table1(args) => run_cmd::run_table1(args),
+        Command::Table1(args) => run_cmd::run_table::<table1::Table1Experiment>(args),
+        Command::Table2(args) => run_cmd::run_table::<table2::Table2Experiment>(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,6 +1,8 @@
-//! `paper_repro train`, `eval`, `export` and `table1`: meta-training runs, their evaluation on
-//! held-out objects, and Table 1 of the paper.
+//! `paper_repro train`, `eval`, `export`, `table1` and `table2`: meta-training runs, their
+//! evaluation on held-out objects, and the paper's tables (one code path for every
+//! experiment crate, generic over `daml_runner::Experiment`).
 
+use std::marker::PhantomData;
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
@@ -11,11 +13,12 @@ use daml_pipeline::{
     builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, train,
     Condition, CpuBackend, EvalConfig, TrainConfig,
 };
-use table1::{RunOptions, Table1Config};
+use daml_runner::{Experiment, ExperimentConfig, RunOptions};
+use table1::Table1Config;
 
 use crate::backend::{BackendKind, OnBackend};
 
-/// Size presets shared by `train` and `table1`.
+/// Size presets of `train` (the settings of Table 1's presets for a scene).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Preset {
     /// Tiny sizes: the whole pipeline in about a minute (CI).
@@ -152,16 +155,18 @@ pub fn run_plot(a: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Arguments of `paper_repro table1`.
+/// Arguments of `paper_repro table1` and `paper_repro table2`.
 #[derive(Debug, Args)]
-pub struct Table1Args {
-    /// Preset.
-    #[arg(long, value_enum, default_value = "cpu")]
-    preset: Preset,
+pub struct TableArgs {
+    /// Preset: smoke (tiny sizes, about a minute), cpu (the CPU reproduction), paper (the
+    /// paper's sizes), and for table1 quick (the README's main command).
+    #[arg(long, default_value = "cpu")]
+    preset: String,
     /// A preset file used instead of a shipped preset.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Output folder (default out/table1-<preset>); an earlier run there is continued.
+    /// Output folder (default out/<table>-<preset>, e.g. out/table1-cpu); an earlier run
+    /// there is continued.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Use this registered adaptation loss for the DAML row instead of the linear and temporal rows.
@@ -391,23 +396,33 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `paper_repro table1` on the chosen backend.
-pub fn run_table1(a: Table1Args) -> anyhow::Result<()> {
-    a.backend.run(a)
+/// Runs `paper_repro table1` or `table2` (experiment `E`) on the chosen backend.
+pub fn run_table<E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
+    let backend = a.backend;
+    backend.run(TableJob::<E> {
+        args: a,
+        experiment: PhantomData,
+    })
 }
 
-impl OnBackend for Table1Args {
+/// A table command of experiment `E`, to run on a backend.
+struct TableJob<E> {
+    args: TableArgs,
+    experiment: PhantomData<fn() -> E>,
+}
+
+impl<E: Experiment> OnBackend for TableJob<E> {
     type Output = ();
 
     fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
-        table1_on::<B>(self)
+        table_on::<B, E>(self.args)
     }
 }
 
-fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
+fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
     let mut config = match &a.config {
-        Some(p) => Table1Config::from_file(p)?,
-        None => Table1Config::preset(a.preset.name())?,
+        Some(p) => ExperimentConfig::<E>::from_file(p)?,
+        None => ExperimentConfig::<E>::preset(&a.preset)?,
     };
     if let Some(loss) = &a.loss {
         config = config.with_loss(loss);
@@ -428,8 +443,8 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
     let out = a
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("out/table1-{}", config.preset)));
-    let table = table1::run_on::<B, _>(
+        .unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", E::ID, config.preset)));
+    let table = daml_runner::run_on::<B, E>(
         &config,
         &RunOptions {
             out: out.clone(),
@@ -439,8 +454,9 @@ fn table1_on<B: PatchBackend>(a: Table1Args) -> anyhow::Result<()> {
     )?;
     println!("{}", table.markdown());
     println!(
-        "results: {} (table1.md, table1.json, cells/, curves/*.png, rollouts/*.gif, runs/*/eval/ with rollout MCAP files)",
-        out.display()
+        "results: {} ({id}.md, {id}.json, cells/, curves/*.png, rollouts/*.gif, runs/*/eval*/ with rollout MCAP files)",
+        out.display(),
+        id = E::ID
     );
     Ok(())
 }

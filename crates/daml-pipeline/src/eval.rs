@@ -77,6 +77,52 @@ pub struct EvalConfig {
     /// to the wrong place; every condition gets the same length.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub episode_steps: Option<usize>,
+    /// The other room's background of the conditioning human demos (default `split`: the
+    /// simulator's rule, a novel background 11 or 12 from the demo's seed; `seen`: a
+    /// training background; `novel-1`, `novel-2`: background 11, 12; see
+    /// [`EvalBackground`]). Only for `domain = "human-other-room"`. Left out of the
+    /// serialised settings at its default, so the fingerprints of cells made before the
+    /// option existed stay valid.
+    #[serde(skip_serializing_if = "EvalBackground::is_split")]
+    pub background: EvalBackground,
+}
+
+/// Which background of the other room (`human-other-room`) the evaluation's human demos are
+/// filmed on (Table 2's columns: one seen and two novel backgrounds).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EvalBackground {
+    /// The simulator's rule for held-out tasks: novel background 11 or 12, from the demo's
+    /// seed (`daml_sim::SimSource::sim_domain`).
+    #[default]
+    Split,
+    /// A background of meta-training: `daml_sim::TRAIN_BACKGROUNDS[seed % 10]` of the demo's
+    /// seed (so 1..=10, spread over the tasks).
+    Seen,
+    /// The first novel background (11).
+    #[serde(rename = "novel-1")]
+    Novel1,
+    /// The second novel background (12).
+    #[serde(rename = "novel-2")]
+    Novel2,
+}
+
+impl EvalBackground {
+    /// Whether this is the default ([`EvalBackground::Split`]).
+    pub fn is_split(&self) -> bool {
+        *self == EvalBackground::Split
+    }
+
+    /// The background of a demo recorded from `seed` (`None`: the simulator's rule).
+    pub fn background(self, seed: u64) -> Option<u32> {
+        let train = &daml_sim::TRAIN_BACKGROUNDS;
+        match self {
+            EvalBackground::Split => None,
+            EvalBackground::Seen => Some(train[(seed % train.len() as u64) as usize]),
+            EvalBackground::Novel1 => Some(daml_sim::NOVEL_BACKGROUNDS[0]),
+            EvalBackground::Novel2 => Some(daml_sim::NOVEL_BACKGROUNDS[1]),
+        }
+    }
 }
 
 impl Default for EvalConfig {
@@ -90,6 +136,7 @@ impl Default for EvalConfig {
             seed: 1000,
             controls: true,
             episode_steps: None,
+            background: EvalBackground::Split,
         }
     }
 }
@@ -384,15 +431,16 @@ pub fn mirrored_task(task: &TaskSpec) -> Result<TaskSpec> {
     })
 }
 
-/// A human demo of `task` recorded by `source`.
+/// A human demo of `task` recorded by `source`, on the background `background` picks.
 fn human_demo(
     source: &SimSource,
     task: &TaskSpec,
     domain: DataDomain,
+    background: EvalBackground,
     index: u32,
     seed: u64,
 ) -> Result<HumanDemo> {
-    match source.record_spec(task, domain, index, seed)? {
+    match source.record_spec_on(task, domain, index, seed, background.background(seed))? {
         Demo::Human(h) => Ok(h),
         Demo::Robot(_) => Err(PipelineError::Config("expected a human demo".into())),
     }
@@ -433,6 +481,8 @@ pub(crate) struct Trials<'a> {
     pub(crate) conditions: &'a [Condition],
     pub(crate) trials: u32,
     pub(crate) domain: DataDomain,
+    /// The other room's background of the human demos.
+    pub(crate) background: EvalBackground,
     pub(crate) seed: u64,
 }
 
@@ -516,6 +566,7 @@ impl ClosedLoop {
             conditions,
             trials,
             domain,
+            background,
             seed,
         } = *trials;
         let mut summaries: BTreeMap<Condition, ConditionSummary> = BTreeMap::new();
@@ -526,6 +577,7 @@ impl ClosedLoop {
                 source,
                 task,
                 domain,
+                background,
                 index,
                 episode_seed(seed, ti, u64::MAX),
             )?;
@@ -537,6 +589,7 @@ impl ClosedLoop {
                         source,
                         &mirrored_task(task)?,
                         domain,
+                        background,
                         index,
                         episode_seed(seed, ti, u64::MAX - 1),
                     )?),
@@ -692,6 +745,12 @@ pub fn evaluate<B: PatchBackend>(
             "the conditioning demo must come from a human domain".into(),
         ));
     }
+    if !config.background.is_split() && config.domain != DataDomain::HumanOtherRoom {
+        return Err(PipelineError::Config(format!(
+            "background {:?}: only human-other-room demos have a background to choose (domain is {})",
+            config.background, config.domain
+        )));
+    }
     let ckpt_path = match config.checkpoint.as_str() {
         "best" => run_dir.join("best.json"),
         "last" => run_dir.join("checkpoint.json"),
@@ -739,6 +798,7 @@ pub fn evaluate<B: PatchBackend>(
             conditions,
             trials: config.trials,
             domain: config.domain,
+            background: config.background,
             seed: config.seed,
         },
         Some(Recording {
@@ -776,6 +836,56 @@ pub fn evaluate<B: PatchBackend>(
 mod tests {
     use super::*;
     use daml_sim::ObjectSet;
+
+    #[test]
+    fn the_chosen_background_reaches_the_recorded_demo() {
+        let source = SimSource::new(SimSourceConfig {
+            scene: SceneKind::Pushing,
+            sim: SimConfig {
+                resolution: Resolution {
+                    width: 16,
+                    height: 16,
+                },
+                ..SimConfig::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let task = source.task_specs(Split::Test).unwrap().remove(0);
+        let seed = 7;
+        let background = |b: EvalBackground| {
+            human_demo(&source, &task, DataDomain::HumanOtherRoom, b, 0, seed)
+                .unwrap()
+                .meta
+        };
+        let seen = background(EvalBackground::Seen);
+        assert_eq!(seen.domain, "human-other-room");
+        assert_eq!(
+            seen.background,
+            daml_sim::TRAIN_BACKGROUNDS[(seed % 10) as usize]
+        );
+        assert_eq!(background(EvalBackground::Novel1).background, 11);
+        assert_eq!(background(EvalBackground::Novel2).background, 12);
+        // The default is the simulator's rule for held-out tasks: a novel background.
+        assert!([11, 12].contains(&background(EvalBackground::Split).background));
+        // Other domains have no background to choose.
+        assert!(human_demo(
+            &source,
+            &task,
+            DataDomain::HumanSameView,
+            EvalBackground::Novel1,
+            0,
+            seed
+        )
+        .is_err());
+        // The option is left out of the serialised settings at its default, and parsed by
+        // name.
+        let json = serde_json::to_string(&EvalConfig::default()).unwrap();
+        assert!(!json.contains("background"), "{json}");
+        let c: EvalConfig = serde_json::from_str(r#"{"background": "novel-2"}"#).unwrap();
+        assert_eq!(c.background, EvalBackground::Novel2);
+        assert!(serde_json::from_str::<EvalConfig>(r#"{"background": "novel-3"}"#).is_err());
+    }
 
     #[test]
     fn the_mirrored_task_swaps_target_and_first_distractor() {

@@ -32,7 +32,8 @@ pub mod train;
 
 pub use error::{PipelineError, Result};
 pub use eval::{
-    evaluate, mirrored_task, Condition, ConditionSummary, EpisodeResult, EvalConfig, EvalSummary,
+    evaluate, mirrored_task, Condition, ConditionSummary, EpisodeResult, EvalBackground,
+    EvalConfig, EvalSummary,
 };
 pub use train::{
     build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint,

@@ -183,6 +183,16 @@ pub struct RolloutValidation {
     pub max_tasks: Option<usize>,
     /// Seed of the demos and placements (default 2000, distinct from the evaluation's 1000).
     pub seed: u64,
+    /// Domain of the conditioning human demos (default `human-same-view`, Table 1; Table 2:
+    /// `human-other-room`, on the training backgrounds as the validation objects' demos are
+    /// recorded). Left out of the serialised settings at its default, so the configs and
+    /// fingerprints of runs made before the option existed stay valid.
+    #[serde(skip_serializing_if = "is_same_view")]
+    pub domain: daml_data::Domain,
+}
+
+fn is_same_view(domain: &daml_data::Domain) -> bool {
+    *domain == daml_data::Domain::HumanSameView
 }
 
 impl Default for RolloutValidation {
@@ -192,6 +202,7 @@ impl Default for RolloutValidation {
             trials: 3,
             max_tasks: None,
             seed: 2000,
+            domain: daml_data::Domain::HumanSameView,
         }
     }
 }
@@ -217,6 +228,12 @@ impl RolloutValidation {
             return Err(PipelineError::Config(
                 "rollouts.trials must be at least 1".into(),
             ));
+        }
+        if !self.domain.is_human() {
+            return Err(PipelineError::Config(format!(
+                "rollouts.domain {}: the conditioning demos must come from a human domain",
+                self.domain
+            )));
         }
         if self.max_tasks == Some(0) {
             return Err(PipelineError::Config(
@@ -855,7 +872,8 @@ fn rollout_score(
     let trials = Trials {
         conditions: &[Condition::Adapted, Condition::Shuffled],
         trials: settings.trials,
-        domain: daml_data::Domain::HumanSameView,
+        domain: settings.domain,
+        background: crate::eval::EvalBackground::Split,
         seed: settings.seed,
     };
     let hidden = progress_bar(0, false, "");

@@ -1,8 +1,9 @@
 //! Running the cells a table still needs: meta-training, evaluation with controls, the copies
-//! of curves and GIFs, and the cell's record, one cell after another or several at a time
+//! of curves and GIFs, and the cell's record, one training run (with the evaluations of its
+//! cells: one cell, or one per column of its scene) after another or several at a time
 //! (`RunOptions::jobs`).
 //!
-//! With `jobs > 1` each cell runs on its own thread with a one-thread rayon pool. On the
+//! With `jobs > 1` each run runs on its own thread with a one-thread rayon pool. On the
 //! small presets one thread trains as fast as two (the tensors are small and rayon's
 //! hand-offs cost what they gain), so two cells side by side take the time of one; a cell's
 //! results are bitwise the same either way (docs/PERFORMANCE.md, "Training loop threads").
@@ -24,16 +25,25 @@ use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerErr
 pub(crate) struct PendingCell<'a> {
     /// Its index in the table.
     pub(crate) slot: usize,
-    /// `[i/n] scene / row`, printed when it starts.
+    /// `[i/n] column / row`, printed when it starts.
     pub(crate) header: String,
-    /// `scene__row`: its run folder and cell file.
+    /// `column__row`: its cell file.
     pub(crate) name: String,
     pub(crate) plan: &'a CellPlan,
     pub(crate) fingerprint: String,
     /// The paper's number, when it has one.
     pub(crate) paper: Option<f64>,
+}
+
+/// A training run to make (or complete), and the cells that evaluate it; the cells share
+/// the run's data and train settings (one scene and row).
+pub(crate) struct PendingRun<'a> {
+    /// `scene__row`: its run folder.
+    pub(crate) name: String,
     /// Its scene's dataset.
     pub(crate) data_dir: PathBuf,
+    /// Its cells, in table order (at least one).
+    pub(crate) cells: Vec<PendingCell<'a>>,
 }
 
 /// What every cell of a table shares.
@@ -44,24 +54,25 @@ pub(crate) struct CellContext<'a, B: PatchBackend> {
     pub(crate) losses: &'a Registry<LossConstructor<B>>,
 }
 
-/// Runs `cells`, at most `jobs` at a time, and returns their results in order. After a
-/// failure no further cell starts; the cells already running finish (and are recorded, so a
-/// rerun reuses them), and the first failure in table order is returned.
+/// Runs `runs` (each meta-trained once, then its cells evaluated), at most `jobs` at a time,
+/// and returns their cells' results in order. After a failure no further run starts; the
+/// runs already running finish (their cells are recorded, so a rerun reuses them), and the
+/// first failure in table order is returned.
 pub(crate) fn run_cells<B: PatchBackend>(
-    cells: &[PendingCell<'_>],
+    cells: &[PendingRun<'_>],
     ctx: &CellContext<'_, B>,
     jobs: usize,
-) -> Result<Vec<CellResult>> {
+) -> Result<Vec<Vec<CellResult>>> {
     let workers = jobs.clamp(1, cells.len().max(1));
     if workers == 1 {
         return cells
             .iter()
-            .map(|c| run_cell(c, ctx, ctx.progress, "  "))
+            .map(|c| run_cell(c, ctx, ctx.progress, false))
             .collect();
     }
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
-    let results: Vec<Mutex<Option<Result<CellResult>>>> =
+    let results: Vec<Mutex<Option<Result<Vec<CellResult>>>>> =
         cells.iter().map(|_| Mutex::new(None)).collect();
     let worker = || -> Result<()> {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -71,9 +82,8 @@ pub(crate) fn run_cells<B: PatchBackend>(
         while !failed.load(Ordering::SeqCst) {
             let i = next.fetch_add(1, Ordering::SeqCst);
             let Some(cell) = cells.get(i) else { break };
-            // Several cells print at once: each line names its cell; no progress bars.
-            let prefix = format!("  {}: ", cell.name);
-            let result = pool.install(|| run_cell(cell, ctx, false, &prefix));
+            // Several runs print at once: each line names its run or cell; no progress bars.
+            let result = pool.install(|| run_cell(cell, ctx, false, true));
             if result.is_err() {
                 failed.store(true, Ordering::SeqCst);
             }
@@ -112,23 +122,35 @@ pub(crate) fn run_cells<B: PatchBackend>(
     Ok(finished)
 }
 
-/// Meta-trains and evaluates one cell, collects its curve and GIFs at the top of the output
-/// folder and records it; every line it prints starts with `prefix`.
+/// Meta-trains one run, then evaluates each of its cells, collects their curve and GIFs at
+/// the top of the output folder and records them; every line it prints starts with `  `,
+/// followed with `named` by the run's or cell's name.
 fn run_cell<B: PatchBackend>(
-    cell: &PendingCell<'_>,
+    run: &PendingRun<'_>,
     ctx: &CellContext<'_, B>,
     progress: bool,
-    prefix: &str,
-) -> Result<CellResult> {
-    let (plan, name, out) = (cell.plan, &cell.name, ctx.out);
-    eprintln!("{}", cell.header);
+    named: bool,
+) -> Result<Vec<CellResult>> {
+    let (name, out) = (&run.name, ctx.out);
+    let prefix_of = |name: &str| {
+        if named {
+            format!("  {name}: ")
+        } else {
+            "  ".to_string()
+        }
+    };
+    let Some(first) = run.cells.first() else {
+        return Ok(Vec::new());
+    };
+    let (plan, prefix) = (first.plan, prefix_of(name));
+    eprintln!("{}", first.header);
     let device = B::Device::default();
     let clock = Instant::now();
     let run_rel = format!("runs/{name}");
     let run_dir = out.join(&run_rel);
     let report = train(
         &plan.train,
-        &cell.data_dir,
+        &run.data_dir,
         &run_dir,
         TrainOptions {
             resume: true,
@@ -156,10 +178,43 @@ fn run_cell<B: PatchBackend>(
             ))
         ))
     );
+    let train_seconds = clock.elapsed().as_secs_f64();
+    let mut results = Vec::with_capacity(run.cells.len());
+    for (i, cell) in run.cells.iter().enumerate() {
+        if i > 0 {
+            eprintln!("{}", cell.header);
+        }
+        let prefix = prefix_of(&cell.name);
+        results.push(evaluate_cell(
+            cell,
+            ctx,
+            progress,
+            &prefix,
+            (name, &run_dir, &run_rel),
+            (&report, train_seconds),
+        )?);
+    }
+    Ok(results)
+}
+
+/// Evaluates one cell of a trained run (`run`: its name, folder, and folder relative to the
+/// output folder), collects its curve and GIFs and records it.
+fn evaluate_cell<B: PatchBackend>(
+    cell: &PendingCell<'_>,
+    ctx: &CellContext<'_, B>,
+    progress: bool,
+    prefix: &str,
+    (run_name, run_dir, run_rel): (&str, &Path, &str),
+    (report, train_seconds): (&daml_pipeline::TrainReport, f64),
+) -> Result<CellResult> {
+    let (plan, name, out) = (cell.plan, &cell.name, ctx.out);
+    let device = B::Device::default();
+    let clock = Instant::now();
+    let eval_dir = run_dir.join(plan.eval_dir_name());
     let summary = evaluate(
-        &run_dir,
+        run_dir,
         &plan.eval,
-        None,
+        Some(&eval_dir),
         progress,
         ctx.learners,
         ctx.losses,
@@ -188,9 +243,10 @@ fn run_cell<B: PatchBackend>(
             100.0 * c.success_rate
         );
     }
-    copy_outputs(out, name, &run_dir)?;
+    copy_outputs(out, name, run_name, run_dir, &eval_dir)?;
     let result = CellResult {
         scene: plan.scene.clone(),
+        column: plan.column.clone(),
         row: plan.row.key.clone(),
         label: plan.row.label.clone(),
         status: "measured".into(),
@@ -200,8 +256,8 @@ fn run_cell<B: PatchBackend>(
         paper_percent: cell.paper,
         iterations: Some(report.iterations),
         selected: report.best.map(|b| (b.iteration, b.val_loss)),
-        seconds: Some(clock.elapsed().as_secs_f64()),
-        run_dir: Some(run_rel),
+        seconds: Some(train_seconds + clock.elapsed().as_secs_f64()),
+        run_dir: Some(run_rel.to_string()),
         fingerprint: cell.fingerprint.clone(),
         eval: Some(summary),
     };
@@ -213,19 +269,25 @@ fn run_cell<B: PatchBackend>(
     Ok(result)
 }
 
-/// Copies a cell's learning curve to `OUT/curves/` and its rollout GIFs to `OUT/rollouts/`.
-fn copy_outputs(out: &Path, name: &str, run_dir: &Path) -> Result<()> {
+/// Copies a cell's learning curve to `OUT/curves/<run>.png` and the rollout GIFs of its
+/// evaluation (in `eval_dir`) to `OUT/rollouts/<cell>__*.gif`.
+fn copy_outputs(
+    out: &Path,
+    name: &str,
+    run_name: &str,
+    run_dir: &Path,
+    eval_dir: &Path,
+) -> Result<()> {
     let mut copies = vec![(
         run_dir.join("learning_curve.png"),
-        out.join("curves").join(format!("{name}.png")),
+        out.join("curves").join(format!("{run_name}.png")),
     )];
-    let eval_dir = run_dir.join("eval");
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RunnerError::Io { path, source }
     };
-    for entry in std::fs::read_dir(&eval_dir).map_err(io(&eval_dir))? {
-        let path = entry.map_err(io(&eval_dir))?.path();
+    for entry in std::fs::read_dir(eval_dir).map_err(io(eval_dir))? {
+        let path = entry.map_err(io(eval_dir))?.path();
         if path.extension().is_some_and(|e| e == "gif") {
             if let Some(file) = path.file_name() {
                 let dst = out

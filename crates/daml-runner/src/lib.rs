@@ -1,20 +1,28 @@
 //! The experiment runner of the paper's tables: an experiment crate (Table 1, ...) gives its
 //! presets, scenes, paper numbers and caption through [`Experiment`]; the runner does the
-//! rest, for every cell (scene x row) of a preset:
+//! rest, for every cell (column x row) of a preset. A table's columns are its scenes
+//! (Table 1), or the preset's `[[columns]]` ([`ColumnConfig`], Table 2): evaluations of a
+//! scene's model that differ only in their eval settings, so the cells of one row in the
+//! columns of one scene share their dataset and meta-training run ([`CellPlan::run_name`],
+//! [`CellPlan::run_fingerprint`]) and differ in their evaluation. For every cell:
 //!
 //! 1. generate the scene's dataset (cached in `OUT/data/<scene>-<hash of the data settings>`;
 //!    an existing dataset is completed, not regenerated),
-//! 2. meta-train (`OUT/runs/<scene>__<row>`; a killed run resumes from its checkpoint),
-//! 3. evaluate on the held-out objects (`OUT/runs/<scene>__<row>/eval`),
+//! 2. meta-train (`OUT/runs/<scene>__<row>`; a killed run resumes from its checkpoint; once
+//!    for all the columns of a scene),
+//! 3. evaluate on the held-out objects (`OUT/runs/<scene>__<row>/eval`, or `eval-<column>`
+//!    for a `[[columns]]` column),
 //! 4. copy its learning curve to `OUT/curves/` and its rollout GIFs to `OUT/rollouts/`,
-//! 5. record the cell in `OUT/cells/<scene>__<row>.json` with a fingerprint of its settings
+//! 5. record the cell in `OUT/cells/<column>__<row>.json` (a scene column's key is the
+//!    scene) with a fingerprint of its settings
 //!    (data, train and eval, the world revision and the backend); a finished cell with the
 //!    same fingerprint is reused, so a killed run continues where it stopped,
 //!
 //! and writes the table as `OUT/<id>.json` and `OUT/<id>.md` ([`Experiment::ID`]).
 //!
-//! Every dataset the remaining cells need is made first; the cells then run one after
-//! another, or [`RunOptions::jobs`] at a time, each on one thread (bitwise the same results).
+//! Every dataset the remaining cells need is made first; the training runs (each with the
+//! evaluations of its cells) then run one after another, or [`RunOptions::jobs`] at a time,
+//! each on one thread (bitwise the same results).
 //!
 //! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`:
 //! `daml`, `contextual`, `da-lstm`; or [`run_with`] with a user's own learners registered in
@@ -28,8 +36,8 @@
 //! and sets the learner's own options: `hidden` of `contextual`, `lstm_hidden` of `da-lstm`).
 //!
 //! Config resolution: each cell's `data`, `train` and `eval` tables are the preset's base
-//! tables, deep-merged with the scene's `[scene.<name>.*]` overrides and then the row's
-//! `loss`; the result is checked against the [`DataConfig`] and the pipeline's
+//! tables, deep-merged with the scene's `[scene.<name>.*]` overrides (and a column's `eval`
+//! overrides) and then the row's `loss`; the result is checked against the [`DataConfig`] and the pipeline's
 //! `deny_unknown_fields` configs before anything runs.
 
 use std::collections::BTreeMap;
@@ -37,7 +45,7 @@ use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
 use daml_core::Registry;
-use daml_data::{generate, Domain as DataDomain, GenerateConfig, TaskLimits};
+use daml_data::{generate, GenerateConfig, TaskLimits};
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::{
@@ -56,8 +64,11 @@ mod table;
 pub use error::{Result, RunnerError};
 pub use table::{CellResult, Table};
 
-/// What an experiment crate gives the runner: its presets, its scenes (the table's columns),
-/// the paper's numbers and the table's caption. Implemented by a unit struct
+/// The data domains, re-exported for the experiment crates' presets and tests.
+pub use daml_data::Domain as DataDomain;
+
+/// What an experiment crate gives the runner: its presets, its scenes (the table's columns,
+/// unless a preset gives `[[columns]]`), the paper's numbers and the table's caption. Implemented by a unit struct
 /// (`#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]`) that names the experiment in
 /// [`ExperimentConfig`] and [`Table`].
 pub trait Experiment: std::fmt::Debug + Clone + PartialEq + 'static {
@@ -70,8 +81,15 @@ pub trait Experiment: std::fmt::Debug + Clone + PartialEq + 'static {
     const PRESETS: &'static [(&'static str, &'static str)];
     /// The scenes a preset may use, in the table's column order (`daml_sim::SceneKind` names).
     const SCENES: &'static [&'static str];
-    /// The paper's number for a row key and scene, in percent.
-    fn paper_number(row_key: &str, scene: &str) -> Option<f64>;
+    /// The paper's number for a row key and column key (a scene, or a `[[columns]]` key), in
+    /// percent.
+    fn paper_number(row_key: &str, column: &str) -> Option<f64>;
+    /// The paper's failure split for a row key and column key, `(task identification,
+    /// control)` failures, printed beside the measured one (default: none, the paper gives
+    /// no split).
+    fn paper_failures(_row_key: &str, _column: &str) -> Option<(u32, u32)> {
+        None
+    }
     /// The first line of the markdown table (what is measured, under which preset and seed).
     fn caption(preset: &str, seed: u64) -> String;
 }
@@ -170,6 +188,24 @@ pub struct SceneOverrides {
     pub eval: toml::Table,
 }
 
+/// A column that is an evaluation variant of a scene's model (`[[columns]]` of a preset): the
+/// cells of a row in the columns of one scene share their dataset and training run, and
+/// differ only in the evaluation settings `eval`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnConfig {
+    /// Short key (`seen-bg`; used in paths, cell names and to find the paper's number).
+    pub key: String,
+    /// Label printed in the table's header.
+    pub label: String,
+    /// The scene whose model the column evaluates (one of the preset's `scenes`).
+    pub scene: String,
+    /// Overrides of the pipeline's `EvalConfig`, deep-merged over the preset's `[eval]` and
+    /// the scene's `[scene.<name>.eval]` (default: none).
+    #[serde(default)]
+    pub eval: toml::Table,
+}
+
 /// A preset of experiment `E`: its scenes, rows and the settings of every cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, bound = "")]
@@ -194,6 +230,11 @@ pub struct ExperimentConfig<E> {
     /// Per-scene overrides.
     #[serde(default)]
     pub scene: BTreeMap<String, SceneOverrides>,
+    /// The table's columns when they are not its scenes (default: none, a column per scene):
+    /// evaluations of the scenes' models ([`ColumnConfig`]). Left out of the written config
+    /// when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub columns: Vec<ColumnConfig>,
     /// The experiment (not part of the file).
     #[serde(skip)]
     pub experiment: PhantomData<fn() -> E>,
@@ -204,6 +245,11 @@ pub struct ExperimentConfig<E> {
 pub struct CellPlan {
     /// Scene.
     pub scene: String,
+    /// The `[[columns]]` key of the cell's column (`None`: the column is the scene). Left
+    /// out of the serialised plan when `None`, so the fingerprints of scene columns' cells
+    /// made before columns existed stay valid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub column: Option<String>,
     /// The row.
     pub row: RowConfig,
     /// Whether the row's learner is registered.
@@ -217,10 +263,54 @@ pub struct CellPlan {
 }
 
 impl CellPlan {
-    /// `scene__row`: the cell's run folder and cell file name.
+    /// The key of the cell's column: its `[[columns]]` key, or the scene.
+    pub fn column_key(&self) -> &str {
+        self.column.as_deref().unwrap_or(&self.scene)
+    }
+
+    /// `column__row`: the cell file's name (`scene__row` for a scene column).
     pub fn name(&self) -> String {
+        format!("{}__{}", self.column_key(), self.row.key)
+    }
+
+    /// `scene__row`: the training run's folder, shared by the cells of the row in every
+    /// column of the scene.
+    pub fn run_name(&self) -> String {
         format!("{}__{}", self.scene, self.row.key)
     }
+
+    /// The evaluation's output folder inside the run: `eval`, or `eval-<column>` for a
+    /// `[[columns]]` column.
+    pub fn eval_dir_name(&self) -> String {
+        match &self.column {
+            Some(c) => format!("eval-{c}"),
+            None => "eval".into(),
+        }
+    }
+
+    /// The cache key of the cell's training run: its scene, row, data and train settings,
+    /// the world revision and the backend (not the eval settings: the columns of a scene
+    /// share it).
+    pub fn run_fingerprint(&self, backend: &str) -> Result<String> {
+        let bytes = serde_json::to_vec(&(
+            &self.scene,
+            &self.row,
+            &self.data,
+            &self.train,
+            daml_sim::WORLD_REVISION,
+            backend,
+        ))
+        .map_err(serialise_error("a run plan"))?;
+        let d = Sha256::digest(bytes);
+        Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+    }
+}
+
+fn plain_name(key: &str) -> bool {
+    !key.is_empty()
+        && key
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
 }
 
 fn merge(base: &mut toml::Table, over: &toml::Table) {
@@ -331,6 +421,7 @@ impl<E: Experiment> ExperimentConfig<E> {
         }
         self.scenes.retain(|s| scenes.contains(s));
         self.scene.retain(|k, _| scenes.contains(k));
+        self.columns.retain(|c| scenes.contains(&c.scene));
         Ok(self)
     }
 
@@ -390,25 +481,53 @@ impl<E: Experiment> ExperimentConfig<E> {
         }
         let mut keys = std::collections::BTreeSet::new();
         for r in &self.rows {
-            if !keys.insert(&r.key)
-                || r.key.is_empty()
-                || !r
-                    .key
-                    .bytes()
-                    .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
-            {
+            if !keys.insert(&r.key) || !plain_name(&r.key) {
                 return Err(config_error(format!(
                     "{origin}: row key '{}' is empty, repeated or not a plain name",
                     r.key
                 )));
             }
         }
+        let mut keys = std::collections::BTreeSet::new();
+        for c in &self.columns {
+            if !keys.insert(&c.key) || !plain_name(&c.key) {
+                return Err(config_error(format!(
+                    "{origin}: column key '{}' is empty, repeated or not a plain name",
+                    c.key
+                )));
+            }
+            if !self.scenes.contains(&c.scene) {
+                return Err(config_error(format!(
+                    "{origin}: column '{}' evaluates scene '{}', which is not in `scenes`",
+                    c.key, c.scene
+                )));
+            }
+        }
         let empty = SceneOverrides::default();
+        let no_overrides = toml::Table::new();
+        // (column key, scene, the column's eval overrides): the scenes themselves, unless
+        // the preset gives its columns.
+        let columns: Vec<(Option<&str>, &String, &toml::Table)> = if self.columns.is_empty() {
+            self.scenes
+                .iter()
+                .map(|s| (None, s, &no_overrides))
+                .collect()
+        } else {
+            self.columns
+                .iter()
+                .map(|c| (Some(c.key.as_str()), &c.scene, &c.eval))
+                .collect()
+        };
         let mut plans = Vec::new();
-        for scene in &self.scenes {
+        for (column, scene, column_eval) in columns {
             let o = self.scene.get(scene).unwrap_or(&empty);
             let data: DataConfig = resolve(&[&self.data, &o.data], "data", origin)?;
-            let eval: EvalConfig = resolve(&[&self.eval, &o.eval], "eval", origin)?;
+            let eval_origin = match column {
+                Some(c) => format!("{origin}: column {c}"),
+                None => origin.to_string(),
+            };
+            let eval: EvalConfig =
+                resolve(&[&self.eval, &o.eval, column_eval], "eval", &eval_origin)?;
             for row in &self.rows {
                 let mut row_t = toml::Table::new();
                 row_t.insert("learner".into(), row.learner.clone().into());
@@ -441,6 +560,7 @@ impl<E: Experiment> ExperimentConfig<E> {
                 }
                 plans.push(CellPlan {
                     scene: scene.clone(),
+                    column: column.map(str::to_string),
                     row: row.clone(),
                     implemented,
                     data: data.clone(),
@@ -635,7 +755,7 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
         let name = plan.name();
         if cached_cell::<B>(out_cell_path(&options.out, &name).as_path(), plan, &device)?.is_some()
         {
-            let run_dir = options.out.join("runs").join(&name);
+            let run_dir = options.out.join("runs").join(plan.run_name());
             let resolved = read_run_config(&run_dir).map_err(|source| RunnerError::Pipeline {
                 context: format!("finished cell {name}: reading its run config"),
                 source: Box::new(source),
@@ -665,6 +785,11 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
         preset: config.preset.clone(),
         seed: config.seed,
         scenes: config.scenes.clone(),
+        columns: config
+            .columns
+            .iter()
+            .map(|c| (c.key.clone(), c.label.clone()))
+            .collect(),
         rows: config
             .rows
             .iter()
@@ -681,12 +806,12 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
         let name = plan.name();
         let fp = fingerprint(plan, &B::name(&device))?;
         let cell_path = out_cell_path(out, &name);
-        let paper = E::paper_number(&plan.row.key, &plan.scene);
+        let paper = E::paper_number(&plan.row.key, plan.column_key());
         let header = format!(
             "[{}/{}] {} / {}",
             i + 1,
             plans.len(),
-            plan.scene,
+            plan.column_key(),
             plan.row.label
         );
         if !plan.implemented {
@@ -696,6 +821,7 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
             );
             slots.push(Some(CellResult {
                 scene: plan.scene.clone(),
+                column: plan.column.clone(),
                 row: plan.row.key.clone(),
                 label: plan.row.label.clone(),
                 status: "not-implemented".into(),
@@ -721,18 +847,41 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
             continue;
         }
         slots.push(None);
-        todo.push(cells::PendingCell {
+        let cell = cells::PendingCell {
             slot: i,
             header,
             name,
             plan,
             fingerprint: fp,
             paper,
-            data_dir: PathBuf::new(),
-        });
+        };
+        // The cells of one scene and row share their training run (the columns of a scene
+        // differ only in their eval settings).
+        let run_name = plan.run_name();
+        match todo
+            .iter_mut()
+            .find(|r: &&mut cells::PendingRun<'_>| r.name == run_name)
+        {
+            Some(run) => {
+                let first = run.cells[0].plan;
+                if (&first.data, &first.train) != (&plan.data, &plan.train) {
+                    return Err(config_error(format!(
+                        "cells {} and {} share the run {run_name} but not its data and train settings",
+                        run.cells[0].name, cell.name
+                    )));
+                }
+                run.cells.push(cell);
+            }
+            None => todo.push(cells::PendingRun {
+                name: run_name,
+                data_dir: PathBuf::new(),
+                cells: vec![cell],
+            }),
+        }
     }
-    for cell in &mut todo {
-        cell.data_dir = ensure_dataset(out, &cell.plan.scene, &cell.plan.data, options.progress)?;
+    for run in &mut todo {
+        let plan = run.cells[0].plan;
+        run.data_dir = ensure_dataset(out, &plan.scene, &plan.data, options.progress)?;
     }
     let finished = cells::run_cells(
         &todo,
@@ -744,8 +893,10 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
         },
         options.jobs,
     )?;
-    for (cell, result) in todo.iter().zip(finished) {
-        slots[cell.slot] = Some(result);
+    for (run, results) in todo.iter().zip(finished) {
+        for (cell, result) in run.cells.iter().zip(results) {
+            slots[cell.slot] = Some(result);
+        }
     }
     table.cells = slots.into_iter().flatten().collect();
     write_atomic(
@@ -803,6 +954,7 @@ mod tests {
     fn measured(counts: OutcomeCounts, controls: BTreeMap<String, ConditionSummary>) -> CellResult {
         CellResult {
             scene: "pushing".into(),
+            column: None,
             row: "daml-temporal".into(),
             label: "DAML, temporal loss".into(),
             status: "measured".into(),
@@ -855,6 +1007,92 @@ mod tests {
     }
 
     #[test]
+    fn columns_are_evaluations_of_one_run() {
+        let base = Toy::PRESETS[0].1;
+        // Scene columns: the plan serialises as before columns existed.
+        let plain = ExperimentConfig::<Toy>::preset("tiny").unwrap();
+        let plan = &plain.plan("tiny").unwrap()[0];
+        assert_eq!(
+            (plan.column_key(), plan.eval_dir_name().as_str()),
+            ("pushing", "eval")
+        );
+        assert!(!serde_json::to_string(plan).unwrap().contains("column"));
+        assert!(!toml::to_string(&plain).unwrap().contains("columns"));
+        let text = format!(
+            "{base}\n[eval]\ndomain = \"human-other-room\"\n\n[[columns]]\nkey = \"seen-bg\"\nlabel = \"seen bg\"\nscene = \"pushing\"\neval = {{ background = \"seen\" }}\n\n[[columns]]\nkey = \"novel-bg-1\"\nlabel = \"novel bg 1\"\nscene = \"pushing\"\neval = {{ background = \"novel-1\", trials = 2 }}\n"
+        );
+        let c = ExperimentConfig::<Toy>::parse(&text, "c.toml").unwrap();
+        let plans = c.plan("c").unwrap();
+        assert_eq!(plans.len(), 2);
+        let (a, b) = (&plans[0], &plans[1]);
+        assert_eq!(
+            (a.name(), b.name()),
+            (
+                "seen-bg__daml-temporal".to_string(),
+                "novel-bg-1__daml-temporal".to_string()
+            )
+        );
+        assert_eq!(a.run_name(), b.run_name());
+        assert_eq!(
+            a.run_fingerprint("x").unwrap(),
+            b.run_fingerprint("x").unwrap()
+        );
+        assert_ne!(fingerprint(a, "x").unwrap(), fingerprint(b, "x").unwrap());
+        assert_eq!((a.eval.trials, b.eval.trials), (3, 2));
+        assert_eq!(b.eval_dir_name(), "eval-novel-bg-1");
+        // A column of a scene that is not in `scenes`, or a repeated key, is refused.
+        let e = ExperimentConfig::<Toy>::parse(
+            &text.replace(
+                "scene = \"pushing\"\neval = { background = \"seen\"",
+                "scene = \"placing\"\neval = { background = \"seen\"",
+            ),
+            "d.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("column 'seen-bg' evaluates scene 'placing'"),
+            "{e}"
+        );
+        let e = ExperimentConfig::<Toy>::parse(
+            &text.replace("novel-bg-1\"\nlabel", "seen-bg\"\nlabel"),
+            "r.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("column key 'seen-bg'"), "{e}");
+        // The table's header has the columns' labels, its cells are found by column key.
+        let mut cell = measured(counts(3, 1, 1), BTreeMap::new());
+        cell.column = Some("novel-bg-1".into());
+        let t = Table::<Toy> {
+            preset: "x".into(),
+            seed: 0,
+            scenes: vec!["pushing".into()],
+            columns: vec![
+                ("seen-bg".into(), "seen bg".into()),
+                ("novel-bg-1".into(), "novel bg 1".into()),
+            ],
+            rows: vec![("daml-temporal".into(), "DAML".into())],
+            cells: vec![cell],
+            experiment: PhantomData,
+        };
+        let md = t.markdown();
+        assert!(md.contains("| method | seen bg | novel bg 1 |"), "{md}");
+        assert!(
+            md.contains("| DAML | not run (paper: n/a) | 33.3% 1/3"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "novel bg 1 / DAML, temporal loss: 1 misidentified task, 1 control failure"
+            ),
+            "{md}"
+        );
+        assert!(t.cell("novel-bg-1", "daml-temporal").is_some());
+        assert!(t.cell("pushing", "daml-temporal").is_none());
+    }
+
+    #[test]
     fn the_robot_is_a_data_setting_left_out_at_its_default() {
         let default = DataConfig::default();
         assert_eq!(default.robot, "pr2");
@@ -878,6 +1116,7 @@ mod tests {
             preset: "x".into(),
             seed: 0,
             scenes: Toy::SCENES.iter().map(|s| s.to_string()).collect(),
+            columns: Vec::new(),
             rows: vec![
                 ("da-lstm".into(), "DA-LSTM".into()),
                 ("daml-temporal".into(), "DAML, temporal loss".into()),
@@ -919,6 +1158,7 @@ mod tests {
             preset: "x".into(),
             seed: 0,
             scenes: vec!["pushing".into()],
+            columns: Vec::new(),
             rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
             cells: vec![measured(adapted, controls)],
             experiment: PhantomData,

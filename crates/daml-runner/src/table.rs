@@ -14,6 +14,10 @@ use crate::Experiment;
 pub struct CellResult {
     /// Scene.
     pub scene: String,
+    /// The `[[columns]]` key of its column (`None`: the column is the scene; left out of the
+    /// JSON then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub column: Option<String>,
     /// Row key.
     pub row: String,
     /// Row label.
@@ -34,8 +38,9 @@ pub struct CellResult {
     pub iterations: Option<u64>,
     /// Iteration of the selected model and its validation loss.
     pub selected: Option<(u64, f64)>,
-    /// Seconds spent on this cell when it was computed (meta-training and evaluation; its
-    /// dataset is generated before, for every cell of the scene).
+    /// Seconds spent on this cell when it was computed (its run's meta-training, counted in
+    /// every cell of the columns that share the run, and its evaluation; its dataset is
+    /// generated before, for every cell of the scene).
     pub seconds: Option<f64>,
     /// The run directory, relative to the output folder.
     pub run_dir: Option<String>,
@@ -53,8 +58,12 @@ pub struct Table<E> {
     pub preset: String,
     /// Seed.
     pub seed: u64,
-    /// Scenes (columns).
+    /// Scenes (the columns, unless `columns` is given).
     pub scenes: Vec<String>,
+    /// The columns when they are not the scenes: (key, label) of the preset's `[[columns]]`
+    /// (left out of the JSON when empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub columns: Vec<(String, String)>,
     /// Rows: (key, label).
     pub rows: Vec<(String, String)>,
     /// Every cell.
@@ -64,29 +73,56 @@ pub struct Table<E> {
     pub experiment: PhantomData<fn() -> E>,
 }
 
+impl CellResult {
+    /// The key of the cell's column: its `[[columns]]` key, or the scene.
+    pub fn column_key(&self) -> &str {
+        self.column.as_deref().unwrap_or(&self.scene)
+    }
+}
+
 impl<E: Experiment> Table<E> {
-    /// The cell of a scene and row.
-    pub fn cell(&self, scene: &str, row: &str) -> Option<&CellResult> {
-        self.cells.iter().find(|c| c.scene == scene && c.row == row)
+    /// The cell of a column (a scene, or a `[[columns]]` key) and row.
+    pub fn cell(&self, column: &str, row: &str) -> Option<&CellResult> {
+        self.cells
+            .iter()
+            .find(|c| c.column_key() == column && c.row == row)
     }
 
-    /// The table in markdown under the experiment's caption, rows by scenes, with the paper's
-    /// number beside every measured one, then the failures, the controls and how often the
-    /// target was chosen first.
+    /// The columns as (key, label): the `[[columns]]`, or the scenes.
+    pub fn column_list(&self) -> Vec<(String, String)> {
+        if self.columns.is_empty() {
+            self.scenes.iter().map(|s| (s.clone(), s.clone())).collect()
+        } else {
+            self.columns.clone()
+        }
+    }
+
+    /// The label of a column key.
+    fn column_label(&self, key: &str) -> String {
+        self.columns
+            .iter()
+            .find(|(k, _)| k == key)
+            .map_or_else(|| key.to_string(), |(_, l)| l.clone())
+    }
+
+    /// The table in markdown under the experiment's caption, rows by columns, with the
+    /// paper's number beside every measured one, then the failures (beside the paper's split,
+    /// where it gives one), the controls and how often the target was chosen first.
     pub fn markdown(&self) -> String {
+        let columns = self.column_list();
         let mut s = E::caption(&self.preset, self.seed);
         s.push_str("\n\n| method |");
-        for sc in &self.scenes {
-            s.push_str(&format!(" {sc} |"));
+        for (_, label) in &columns {
+            s.push_str(&format!(" {label} |"));
         }
         s.push_str("\n|---|");
-        for _ in &self.scenes {
+        for _ in &columns {
             s.push_str("---|");
         }
         s.push('\n');
         for (key, label) in &self.rows {
             s.push_str(&format!("| {label} |"));
-            for sc in &self.scenes {
+            for (sc, _) in &columns {
                 let paper = E::paper_number(key, sc)
                     .map_or_else(|| "paper: n/a".to_string(), |p| format!("paper {p:.1}%"));
                 let text = match self.cell(sc, key) {
@@ -112,9 +148,18 @@ impl<E: Experiment> Table<E> {
             .iter()
             .filter_map(|c| {
                 c.counts.map(|n| {
+                    let paper = E::paper_failures(&c.row, c.column_key()).map_or_else(
+                        String::new,
+                        |(id, control)| {
+                            format!(" (paper: {id} task identification, {control} control)")
+                        },
+                    );
                     format!(
-                        "{} / {}: {} misidentified task, {} control failure",
-                        c.scene, c.label, n.misidentified_task, n.control_failure
+                        "{} / {}: {} misidentified task, {} control failure{paper}",
+                        self.column_label(c.column_key()),
+                        c.label,
+                        n.misidentified_task,
+                        n.control_failure
                     )
                 })
             })
@@ -140,8 +185,14 @@ impl<E: Experiment> Table<E> {
                         ))
                     })
                     .collect();
-                (!rates.is_empty())
-                    .then(|| format!("{} / {}: {}", c.scene, c.label, rates.join(", ")))
+                (!rates.is_empty()).then(|| {
+                    format!(
+                        "{} / {}: {}",
+                        self.column_label(c.column_key()),
+                        c.label,
+                        rates.join(", ")
+                    )
+                })
             })
             .collect();
         if !chosen.is_empty() {

@@ -12,7 +12,8 @@
 //!   the training pool; held-out tasks use the evaluation demonstrators only).
 //! * **Backgrounds**: a `human-other-room` demo uses training background
 //!   `1 + (seed % 10)` for training and validation tasks, and a novel background (11 or 12)
-//!   for held-out tasks.
+//!   for held-out tasks, unless the caller names the background
+//!   ([`SimSource::record_spec_on`]: the evaluation's seen or novel background, Table 2).
 //! * **Failures**: the scripted expert (and human motion) succeeds in about 98-100 % of
 //!   episodes. A failed episode is re-recorded from the next attempt seed (SHA-256 of the
 //!   demo seed and the attempt number) up to [`SimSourceConfig::max_attempts`] times, so a
@@ -284,6 +285,21 @@ impl SimSource {
 
     /// The sim domain of a human demo: background chosen from the seed (see the module docs).
     pub fn sim_domain(&self, domain: DataDomain, split: Split, seed: u64) -> Domain {
+        self.sim_domain_in(domain, split, seed, None)
+    }
+
+    /// [`SimSource::sim_domain`], with the other room's background `background` when given
+    /// (the evaluation's seen or novel background) instead of the split's rule.
+    fn sim_domain_in(
+        &self,
+        domain: DataDomain,
+        split: Split,
+        seed: u64,
+        background: Option<u32>,
+    ) -> Domain {
+        if let (DataDomain::HumanOtherRoom, Some(background)) = (domain, background) {
+            return Domain::HumanOtherRoom { background };
+        }
         match domain {
             DataDomain::Robot => Domain::Robot,
             DataDomain::HumanSameView => Domain::HumanSameView,
@@ -307,6 +323,29 @@ impl SimSource {
         demo_index: u32,
         seed: u64,
     ) -> crate::Result<Demo> {
+        self.record_spec_on(task, domain, demo_index, seed, None)
+    }
+
+    /// [`SimSource::record_spec`] with the other room's background `background` (1..=12)
+    /// instead of the one the split's rule picks (see the module docs); `None` is
+    /// [`SimSource::record_spec`]. A background is an error for the other domains, which
+    /// have none to choose.
+    pub fn record_spec_on(
+        &self,
+        task: &TaskSpec,
+        domain: DataDomain,
+        demo_index: u32,
+        seed: u64,
+        background: Option<u32>,
+    ) -> crate::Result<Demo> {
+        if let Some(b) = background {
+            let known = TRAIN_BACKGROUNDS.contains(&b) || NOVEL_BACKGROUNDS.contains(&b);
+            if domain != DataDomain::HumanOtherRoom || !known {
+                return Err(SimError::Unsupported(format!(
+                    "background {b} of a {domain} demo: only human-other-room demos have a background (1..=12)"
+                )));
+            }
+        }
         let split = self.split_of(task);
         let robot = self.config.robot.as_str();
         let mut last = None;
@@ -324,7 +363,7 @@ impl SimSource {
                 human => {
                     let pool = demonstrator_pool(split);
                     let who = pool[((demo_index + task.target) as usize) % pool.len()];
-                    let sim_domain = self.sim_domain(human, split, seed);
+                    let sim_domain = self.sim_domain_in(human, split, seed, background);
                     let (d, o) =
                         record_human_demo(task, sim_domain, who, robot, &self.config.sim, s)?;
                     (Demo::Human(d), o)
