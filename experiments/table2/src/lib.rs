@@ -38,7 +38,9 @@
 //!   tasks spread over the 10), `novel-1` and `novel-2` on the held-out backgrounds 11 and
 //!   12. The objects and the demonstrator are novel in every column.
 //! * **Held-out objects**: the pushing library's 12 held-out objects x 3 trials = 36 episodes
-//!   per column (the paper: 33, i.e. 11 objects); the paper's failure counts are out of 33.
+//!   per column. The paper's text says 12 novel objects x 3 trials, but its success rates
+//!   and failure counts add up to 33 trials a column (27 + 1 + 5 = 33 for the seen
+//!   background); the table prints its numbers as published.
 //! * **Model selection** (cpu preset): closed-loop validation on the validation objects
 //!   with other-room demos (`train.rollouts.domain`), which are on training backgrounds.
 //! * **Rows**: the paper's Table 2 has DAML with the temporal loss only, and so do the
@@ -75,7 +77,8 @@ pub const PAPER_TABLE2: [(&str, [f64; 3]); 1] = [("daml-temporal", [81.8, 66.7, 
 /// control).
 pub const PAPER_FAILURES: [(u32, u32); 3] = [(1, 5), (5, 6), (4, 5)];
 
-/// Trials per column in the paper (11 held-out objects x 3).
+/// Trials per column in the paper's table (its rates and failure counts add up to 33; its
+/// text says 12 objects x 3 trials).
 pub const PAPER_TRIALS: u32 = 33;
 
 /// The paper's success rate for a row and column, in percent.
