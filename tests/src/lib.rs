@@ -1,1 +1,1 @@
-//! Cross-crate tests live in `tests/tests/`.
+//! Cross-crate tests live in `tests/tests/integration/` (one test binary).

@@ -1,5 +1,5 @@
 //! The synthetic "which object?" probe of task identification (see
-//! `tests/support/which_object.rs`), as a command for exploring settings.
+//! `tests/integration/support/which_object.rs`), as a command for exploring settings.
 //!
 //! Printed every `every` iterations on 64 held-out tasks: the behavioural-cloning loss
 //! after adapting on the task's own video, on the mirrored task's video (the same squares,
@@ -22,7 +22,7 @@
 //! `pairwise_distances`, squared distances between every two channels' points), `adapt`
 //! (`all`|`gate`: `PolicyConfig::adapted_params`).
 
-#[path = "../tests/support/mod.rs"]
+#[path = "../tests/integration/support/mod.rs"]
 mod support;
 
 use daml_core::MetaLearner;

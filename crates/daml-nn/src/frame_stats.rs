@@ -22,8 +22,8 @@
 //!
 //! The trait's default bodies use burn tensor ops only, so any backend joins with
 //! `impl FrameStatsBackend for X {}`; `NdArray` has direct loops over the data.
-//! `crates/daml-nn/tests/frame_stats.rs` checks the loops against the default bodies and
-//! the layer norm built from them against the composed one
+//! `crates/daml-nn/tests/f64/frame_stats.rs` checks the loops against the default
+//! bodies and the layer norm built from them against the composed one
 //! ([`crate::ops::layer_norm_frames_reference`]): values, first- and second-order
 //! gradients.
 

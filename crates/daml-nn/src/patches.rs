@@ -24,8 +24,9 @@
 //! bodies of `MyBackend`. The `NdArray` impl keeps its direct loops (the fast op), and the
 //! `wgpu` cargo feature adds burn-wgpu's `Wgpu` backend this way. The reference functions are
 //! public and generic over any backend, autodiff ones included, so
-//! `crates/daml-nn/tests/patch_fallback.rs` compares them with the fast op on `NdArray`:
-//! values, and first- and second-order gradients through `Autodiff<Autodiff<NdArray>>`.
+//! `crates/daml-nn/tests/f64/patch_fallback.rs` compares them with the fast op on
+//! `NdArray`: values, and first- and second-order gradients through
+//! `Autodiff<Autodiff<NdArray>>`.
 
 use burn_autodiff::{
     checkpoint::{base::Checkpointer, strategy::CheckpointStrategy},

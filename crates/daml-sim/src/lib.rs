@@ -44,8 +44,8 @@ pub mod world;
 
 /// Revision of what the world generates for the same settings and seeds. Bump it with any
 /// change to the scenes, experts, task sampling or rendering that changes recorded demos (the
-/// golden digests in `tests/scenes.rs` pin the rollouts and name the revision they were
-/// recorded at). It is part of [`SimSource`]'s generator name and of the experiment caches'
+/// golden digests in `tests/integration/scenes.rs` pin the rollouts and name the revision
+/// they were recorded at). It is part of [`SimSource`]'s generator name and of the experiment caches'
 /// keys, so a dataset or trained cell from another revision is not reused.
 ///
 /// History: 1, the first world; 2, a task's objects and containers at least

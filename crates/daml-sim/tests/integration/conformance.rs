@@ -9,7 +9,7 @@
 use daml_core::Action;
 use daml_sim::*;
 
-mod common;
+use crate::common;
 
 use common::{human, robot};
 

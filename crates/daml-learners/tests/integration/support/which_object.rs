@@ -1,4 +1,4 @@
-//! The synthetic "which object?" problem, shared by `tests/which_object.rs` and
+//! The synthetic "which object?" problem, shared by `tests/integration/which_object.rs` and
 //! `examples/which_object.rs`: task identification, the decision Table 1 turns on, without
 //! a simulator or a renderer.
 //!

@@ -3,7 +3,7 @@
 //! goal); the robot demo's frames are blank and its actions point from the robot state to
 //! the goal. Only adaptation on the human video can tell the policy where to go.
 
-mod support;
+use crate::support;
 
 use burn_ndarray::NdArray;
 use daml_core::MetaLearner;

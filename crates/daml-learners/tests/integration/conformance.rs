@@ -15,7 +15,7 @@
 //! given by [`tiny_options`]; a learner it does not know gets `{"policy": ...}` (the
 //! convention of the built-in learners: the shared architecture under `policy`).
 
-mod support;
+use crate::support;
 
 use burn_ndarray::NdArray;
 use daml_core::{CoreError, DataShapes, MetaBatch, MetaLearner};

@@ -1,6 +1,6 @@
 //! The dataset loader and the meta-batch sampler.
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 

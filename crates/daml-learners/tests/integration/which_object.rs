@@ -3,7 +3,7 @@
 //! adapting on the task's own video falls far below its loss after adapting on the
 //! mirrored task's video (the same two objects, roles swapped).
 
-mod support;
+use crate::support;
 
 use daml_core::MetaLearner;
 use daml_learners::Daml;

@@ -1,6 +1,6 @@
 //! The generation driver, the manifest and its verification.
 
-mod common;
+use crate::common;
 
 use daml_data::generate::{demo_file, demo_seed, DemoSource};
 use daml_data::{

@@ -200,7 +200,7 @@ fn fallback_first_and_second_order_gradients_match_the_fast_op() {
 /// runs the `Autodiff` impl, whose forward and backward ops are Wgpu's default (fallback)
 /// bodies. Compared, in f32, with `NdArray<f64>`'s fast op. Needs a GPU adapter (any
 /// Vulkan/Metal/DX12 one, a software one such as Mesa's lavapipe included):
-/// `cargo test -p daml-nn --features wgpu --test patch_fallback -- --ignored`.
+/// `cargo test -p daml-nn --features wgpu --test f64 patch_fallback:: -- --ignored`.
 #[cfg(feature = "wgpu")]
 #[test]
 #[ignore = "needs a wgpu adapter; run with --features wgpu -- --ignored"]

@@ -5,7 +5,7 @@ use daml_core::Action;
 use daml_render::fnv1a64;
 use daml_sim::*;
 
-mod common;
+use crate::common;
 
 use common::{human, robot};
 

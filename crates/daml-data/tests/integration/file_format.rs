@@ -1,6 +1,6 @@
 //! Demo files: write/read round trip and every kind of bad input.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

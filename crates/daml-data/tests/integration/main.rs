@@ -1,0 +1,10 @@
+//! The integration tests of daml-data, in one test binary: `cargo test` compiles and links
+//! the burn-generic code they instantiate once for the package instead of once per file.
+//! Each file here is a module, so a test is named `<file>::<test>`; one file's tests run
+//! with `cargo test -p daml-data --test integration sampling::`.
+
+mod common;
+
+mod file_format;
+mod generation;
+mod sampling;

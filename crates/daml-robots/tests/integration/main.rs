@@ -1,0 +1,8 @@
+//! The integration tests of daml-robots, in one test binary: `cargo test` compiles and links
+//! the burn-generic code they instantiate once for the package instead of once per file.
+//! Each file here is a module, so a test is named `<file>::<test>`; one file's tests run
+//! with `cargo test -p daml-robots --test integration kinematics::`.
+
+mod kinematics;
+mod malformed;
+mod portable;
