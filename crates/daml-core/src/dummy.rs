@@ -411,8 +411,8 @@ mod tests {
                 arm.forward_kinematics(&q).unwrap(),
                 arm.forward_kinematics(&qp).unwrap(),
             );
-            for i in 0..2 {
-                assert!(((b.translation[i] - a.translation[i]) / 1e-6 - j[k][i]).abs() < 1e-5);
+            for (i, column) in j[k].iter().take(2).enumerate() {
+                assert!(((b.translation[i] - a.translation[i]) / 1e-6 - column).abs() < 1e-5);
             }
         }
         // Resolved-rate control moves the tool in the commanded direction.
