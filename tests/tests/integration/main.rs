@@ -4,9 +4,9 @@
 //! with `cargo test -p daml-integration-tests --test integration table1_smoke::`.
 
 mod eval_controls;
+mod every_preset_starts;
 mod experiment_configs;
 mod loss_conformance;
-mod paper_preset_starts;
 mod parallel_cells;
 mod rollout_validation;
 mod table1_smoke;
