@@ -115,10 +115,9 @@ impl EvalBackground {
 
     /// The background of a demo recorded from `seed` (`None`: the simulator's rule).
     pub fn background(self, seed: u64) -> Option<u32> {
-        let train = &daml_sim::TRAIN_BACKGROUNDS;
         match self {
             EvalBackground::Split => None,
-            EvalBackground::Seen => Some(train[(seed % train.len() as u64) as usize]),
+            EvalBackground::Seen => Some(daml_sim::train_background(seed)),
             EvalBackground::Novel1 => Some(daml_sim::NOVEL_BACKGROUNDS[0]),
             EvalBackground::Novel2 => Some(daml_sim::NOVEL_BACKGROUNDS[1]),
         }

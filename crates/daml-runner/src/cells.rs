@@ -59,21 +59,21 @@ pub(crate) struct CellContext<'a, B: PatchBackend> {
 /// runs already running finish (their cells are recorded, so a rerun reuses them), and the
 /// first failure in table order is returned.
 pub(crate) fn run_cells<B: PatchBackend>(
-    cells: &[PendingRun<'_>],
+    runs: &[PendingRun<'_>],
     ctx: &CellContext<'_, B>,
     jobs: usize,
 ) -> Result<Vec<Vec<CellResult>>> {
-    let workers = jobs.clamp(1, cells.len().max(1));
+    let workers = jobs.clamp(1, runs.len().max(1));
     if workers == 1 {
-        return cells
+        return runs
             .iter()
-            .map(|c| run_cell(c, ctx, ctx.progress, false))
+            .map(|run| run_and_evaluate(run, ctx, ctx.progress, false))
             .collect();
     }
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let results: Vec<Mutex<Option<Result<Vec<CellResult>>>>> =
-        cells.iter().map(|_| Mutex::new(None)).collect();
+        runs.iter().map(|_| Mutex::new(None)).collect();
     let worker = || -> Result<()> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -81,9 +81,9 @@ pub(crate) fn run_cells<B: PatchBackend>(
             .map_err(|e| RunnerError::Cells(format!("building a cell's thread pool: {e}")))?;
         while !failed.load(Ordering::SeqCst) {
             let i = next.fetch_add(1, Ordering::SeqCst);
-            let Some(cell) = cells.get(i) else { break };
+            let Some(run) = runs.get(i) else { break };
             // Several runs print at once: each line names its run or cell; no progress bars.
-            let result = pool.install(|| run_cell(cell, ctx, false, true));
+            let result = pool.install(|| run_and_evaluate(run, ctx, false, true));
             if result.is_err() {
                 failed.store(true, Ordering::SeqCst);
             }
@@ -104,19 +104,14 @@ pub(crate) fn run_cells<B: PatchBackend>(
             })
             .collect::<Result<Vec<()>>>()
     })?;
-    let mut finished = Vec::with_capacity(cells.len());
-    for (cell, slot) in cells.iter().zip(results) {
+    let mut finished = Vec::with_capacity(runs.len());
+    for (run, slot) in runs.iter().zip(results) {
         let result = slot
             .into_inner()
             .map_err(|_| RunnerError::Cells("a cell's result lock was poisoned".into()))?;
         match result {
             Some(r) => finished.push(r?),
-            None => {
-                return Err(RunnerError::Cells(format!(
-                    "cell {} did not run",
-                    cell.name
-                )))
-            }
+            None => return Err(RunnerError::Cells(format!("run {} did not run", run.name))),
         }
     }
     Ok(finished)
@@ -125,7 +120,7 @@ pub(crate) fn run_cells<B: PatchBackend>(
 /// Meta-trains one run, then evaluates each of its cells, collects their curve and GIFs at
 /// the top of the output folder and records them; every line it prints starts with `  `,
 /// followed with `named` by the run's or cell's name.
-fn run_cell<B: PatchBackend>(
+fn run_and_evaluate<B: PatchBackend>(
     run: &PendingRun<'_>,
     ctx: &CellContext<'_, B>,
     progress: bool,

@@ -292,17 +292,15 @@ impl CellPlan {
     /// the world revision and the backend (not the eval settings: the columns of a scene
     /// share it).
     pub fn run_fingerprint(&self, backend: &str) -> Result<String> {
-        let bytes = serde_json::to_vec(&(
+        let key = (
             &self.scene,
             &self.row,
             &self.data,
             &self.train,
             daml_sim::WORLD_REVISION,
             backend,
-        ))
-        .map_err(serialise_error("a run plan"))?;
-        let d = Sha256::digest(bytes);
-        Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+        );
+        short_hash(&key, 8, "a run plan")
     }
 }
 
@@ -604,21 +602,22 @@ fn serialise_error(what: &'static str) -> impl FnOnce(serde_json::Error) -> Runn
 /// cell format and the backend that trains and evaluates it (runs on another backend are not
 /// bitwise the same).
 pub fn fingerprint(plan: &CellPlan, backend: &str) -> Result<String> {
-    let bytes = serde_json::to_vec(&(plan, daml_sim::WORLD_REVISION, CELL_FORMAT, backend))
-        .map_err(serialise_error("a cell plan"))?;
-    let d = Sha256::digest(bytes);
-    Ok(d.iter().take(8).map(|b| format!("{b:02x}")).collect())
+    let key = (plan, daml_sim::WORLD_REVISION, CELL_FORMAT, backend);
+    short_hash(&key, 8, "a cell plan")
+}
+
+/// The first `bytes` bytes of the SHA-256 of `value`'s JSON, in hex: the runner's cache keys.
+fn short_hash(value: &impl Serialize, bytes: usize, what: &'static str) -> Result<String> {
+    let json = serde_json::to_vec(value).map_err(serialise_error(what))?;
+    let d = Sha256::digest(json);
+    Ok(d.iter().take(bytes).map(|b| format!("{b:02x}")).collect())
 }
 
 /// The dataset folder of a scene, `OUT/data/<scene>-<hash>`: keyed by the data settings and
 /// the world's revision, so a dataset the simulator would now generate differently is not
 /// reused.
 pub fn data_dir(out: &Path, scene: &str, data: &DataConfig) -> Result<PathBuf> {
-    let d = Sha256::digest(
-        serde_json::to_vec(&(data, daml_sim::WORLD_REVISION))
-            .map_err(serialise_error("data settings"))?,
-    );
-    let h: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
+    let h = short_hash(&(data, daml_sim::WORLD_REVISION), 4, "data settings")?;
     Ok(out.join("data").join(format!("{scene}-{h}")))
 }
 

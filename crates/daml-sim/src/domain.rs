@@ -30,6 +30,11 @@ pub const TRAIN_BACKGROUNDS: [u32; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 /// Held-out backgrounds: novel bg 1 and novel bg 2.
 pub const NOVEL_BACKGROUNDS: [u32; 2] = [11, 12];
 
+/// The training background of a demo recorded from `seed`: `TRAIN_BACKGROUNDS[seed % 10]`.
+pub fn train_background(seed: u64) -> u32 {
+    TRAIN_BACKGROUNDS[(seed % TRAIN_BACKGROUNDS.len() as u64) as usize]
+}
+
 impl Domain {
     /// `robot`, `human` (or `human-same-view`), `human-other-room` (background 1), or
     /// `human-other-room:N`.

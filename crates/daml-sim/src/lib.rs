@@ -66,7 +66,7 @@ pub use config::SimConfig;
 pub use demonstrators::{
     demonstrator, demonstrator_pool, Demonstrator, EVAL_DEMONSTRATORS, TRAIN_DEMONSTRATORS,
 };
-pub use domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
+pub use domain::{train_background, Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
 pub use error::{Result, SimError};
 pub use expert::{Expert, ExpertCommand, Phase, SceneExpert};
 pub use layout::{Layout, SceneLayout};

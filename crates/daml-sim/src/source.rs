@@ -27,7 +27,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::demonstrators::demonstrator_pool;
-use crate::domain::{Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
+use crate::domain::{train_background, Domain, NOVEL_BACKGROUNDS, TRAIN_BACKGROUNDS};
 use crate::objects::{
     container_spec, hue_distance, hue_of, object_spec, sim_push_texture_ids, ObjectSet, Split,
 };
@@ -297,18 +297,17 @@ impl SimSource {
         seed: u64,
         background: Option<u32>,
     ) -> Domain {
-        if let (DataDomain::HumanOtherRoom, Some(background)) = (domain, background) {
-            return Domain::HumanOtherRoom { background };
-        }
         match domain {
             DataDomain::Robot => Domain::Robot,
             DataDomain::HumanSameView => Domain::HumanSameView,
             DataDomain::HumanOtherRoom => Domain::HumanOtherRoom {
-                background: if split == Split::Test {
-                    NOVEL_BACKGROUNDS[(seed % NOVEL_BACKGROUNDS.len() as u64) as usize]
-                } else {
-                    TRAIN_BACKGROUNDS[(seed % TRAIN_BACKGROUNDS.len() as u64) as usize]
-                },
+                background: background.unwrap_or_else(|| {
+                    if split == Split::Test {
+                        NOVEL_BACKGROUNDS[(seed % NOVEL_BACKGROUNDS.len() as u64) as usize]
+                    } else {
+                        train_background(seed)
+                    }
+                }),
             },
         }
     }
