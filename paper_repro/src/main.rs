@@ -4,8 +4,9 @@
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
 //! evaluation), `table1` and `table2` (Tables 1 and 2 of the paper, from data generation to
-//! the table).
+//! the table), and `all` (every table with one preset).
 
+mod all_cmd;
 mod backend;
 mod bench_cmd;
 mod data_cmd;
@@ -46,6 +47,8 @@ enum Command {
     /// Table 2: pushing from human demos filmed in another room, on a seen and two novel
     /// backgrounds (data, training, evaluation).
     Table2(run_cmd::TableArgs),
+    /// Every table of the paper with one preset, one after another (OUT/<table>, OUT/all.md).
+    All(all_cmd::AllArgs),
 }
 
 /// mimalloc keeps freed tensor buffers for the next meta-training step; glibc's malloc gives
@@ -66,6 +69,7 @@ fn main() {
         Command::Plot(args) => run_cmd::run_plot(args),
         Command::Table1(args) => run_cmd::run_table::<table1::Table1Experiment>(args),
         Command::Table2(args) => run_cmd::run_table::<table2::Table2Experiment>(args),
+        Command::All(args) => all_cmd::run_all(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -155,7 +155,7 @@ pub fn run_plot(a: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Arguments of `paper_repro table1` and `paper_repro table2`.
+/// Arguments of `paper_repro table1`, `table2` and the other tables.
 #[derive(Debug, Args)]
 pub struct TableArgs {
     /// Preset: smoke (tiny sizes, about a minute), cpu (the CPU reproduction), paper (the
@@ -398,6 +398,12 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
 
 /// Runs `paper_repro table1` or `table2` (experiment `E`) on the chosen backend.
 pub fn run_table<E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
+    table_markdown::<E>(a).map(|_| ())
+}
+
+/// Runs a table command of experiment `E` (printing the table and where its results are)
+/// and returns the table's markdown.
+pub(crate) fn table_markdown<E: Experiment>(a: TableArgs) -> anyhow::Result<String> {
     let backend = a.backend;
     backend.run(TableJob::<E> {
         args: a,
@@ -412,14 +418,39 @@ struct TableJob<E> {
 }
 
 impl<E: Experiment> OnBackend for TableJob<E> {
-    type Output = ();
+    type Output = String;
 
-    fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
+    fn run<B: PatchBackend>(self) -> anyhow::Result<String> {
         table_on::<B, E>(self.args)
     }
 }
 
-fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
+impl TableArgs {
+    /// The arguments of one table of `paper_repro all`: the shipped preset `preset`, written
+    /// to `out`, every row and scene.
+    pub(crate) fn for_all(
+        preset: &str,
+        out: PathBuf,
+        backend: BackendKind,
+        quiet: bool,
+        jobs: u16,
+    ) -> TableArgs {
+        TableArgs {
+            preset: preset.to_string(),
+            config: None,
+            out: Some(out),
+            loss: None,
+            learner: None,
+            scene: Vec::new(),
+            backend,
+            quiet,
+            jobs,
+        }
+    }
+}
+
+/// The table config `a` asks for: the preset or file, narrowed to its loss, learner and scenes.
+pub(crate) fn table_config<E: Experiment>(a: &TableArgs) -> anyhow::Result<ExperimentConfig<E>> {
     let mut config = match &a.config {
         Some(p) => ExperimentConfig::<E>::from_file(p)?,
         None => ExperimentConfig::<E>::preset(&a.preset)?,
@@ -433,6 +464,11 @@ fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<()> 
     if !a.scene.is_empty() {
         config = config.only_scenes(&a.scene)?;
     }
+    Ok(config)
+}
+
+fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<String> {
+    let config = table_config::<E>(&a)?;
     let task_threads = config
         .plan(&config.preset)?
         .iter()
@@ -452,11 +488,12 @@ fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<()> 
             jobs: usize::from(a.jobs),
         },
     )?;
-    println!("{}", table.markdown());
+    let markdown = table.markdown();
+    println!("{markdown}");
     println!(
         "results: {} ({id}.md, {id}.json, cells/, curves/*.png, rollouts/*.gif, runs/*/eval*/ with rollout MCAP files)",
         out.display(),
         id = E::ID
     );
-    Ok(())
+    Ok(markdown)
 }
