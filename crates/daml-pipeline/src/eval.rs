@@ -12,6 +12,14 @@
 //! observations, quantised to 8 bits exactly as the dataset stores images; robot states are
 //! normalised with the training-split statistics saved in the checkpoint.
 //!
+//! The policy's action drives the world through the `daml_sim::ActionInterface` of the
+//! dataset's robot demos: a teleoperated robot's (PR2) action is the scene's control and is
+//! applied as it is; a kinesthetically taught robot's (Sawyer) action is a commanded tool pose
+//! (9-D gripper points), run under the appendix's protocol (`daml_sim::pose_control`: the
+//! first frame's predicted final pose is reached, the predicted poses are followed, the
+//! gripper opens; [`EvalConfig::pose_control`]). The same holds for closed-loop validation
+//! during meta-training (with the default protocol).
+//!
 //! With [`EvalConfig::controls`] (the default) every task is also evaluated under three
 //! control [`Condition`]s, from the same initial placements (paired trials):
 //!
@@ -40,8 +48,9 @@ use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_render::Resolution;
 use daml_sim::{
-    rollout, ActorSpec, Controller, Domain, Observation, OutcomeCounts, OutcomeKind, SceneKind,
-    SimConfig, SimSource, SimSourceConfig, Split, TaskSpec, World,
+    rollout, ActionInterface, ActorSpec, Controller, Domain, Observation, OutcomeCounts,
+    OutcomeKind, PoseProtocol, SceneKind, SimConfig, SimSource, SimSourceConfig, Split, TaskSpec,
+    World,
 };
 use serde::{Deserialize, Serialize};
 
@@ -85,6 +94,14 @@ pub struct EvalConfig {
     /// option existed stay valid.
     #[serde(skip_serializing_if = "EvalBackground::is_split")]
     pub background: EvalBackground,
+    /// The test protocol of a policy whose action is a commanded tool pose (a dataset of
+    /// kinesthetic robot demos, `robot = "sawyer"`): reach the predicted final pose, follow
+    /// the predicted poses, open the gripper (`daml_sim::PoseProtocol`, defaults there: 1 cm
+    /// and 0.1 rad, 20 reach steps, 15 follow steps). Unused for teleoperated demos, whose
+    /// actions are the scene's own control. Left out of the serialised settings at its
+    /// default, so the fingerprints of cells made before the option existed stay valid.
+    #[serde(skip_serializing_if = "PoseProtocol::is_default")]
+    pub pose_control: PoseProtocol,
 }
 
 /// Which background of the other room (`human-other-room`) the evaluation's human demos are
@@ -136,6 +153,7 @@ impl Default for EvalConfig {
             controls: true,
             episode_steps: None,
             background: EvalBackground::Split,
+            pose_control: PoseProtocol::default(),
         }
     }
 }
@@ -472,6 +490,9 @@ pub(crate) struct ClosedLoop {
     rollout_sim: SimConfig,
     /// Frames of a conditioning video (the training frame count).
     frames: usize,
+    /// How the policy's action drives the world, from how the robot demos were recorded
+    /// (`daml_sim::ActionInterface::for_demos`: the Sawyer's kinesthetic demos command poses).
+    actions: ActionInterface,
 }
 
 /// What [`ClosedLoop::run`] runs for every task: the conditions, rollouts per condition, the
@@ -519,12 +540,20 @@ impl ClosedLoop {
             episode_steps: episode_steps.or(source.config().sim.episode_steps),
             ..source.config().sim
         };
+        let actions = ActionInterface::for_demos(source.demo_kind(), PoseProtocol::default());
         Ok(ClosedLoop {
             source,
             robot: robot.into(),
             rollout_sim,
             frames,
+            actions,
         })
+    }
+
+    /// The same world with `protocol` for pose actions (the default one otherwise).
+    pub(crate) fn with_pose_protocol(self, protocol: PoseProtocol) -> Self {
+        let actions = ActionInterface::for_demos(self.source.demo_kind(), protocol);
+        ClosedLoop { actions, ..self }
     }
 
     /// The tasks of `split` (at most `max_tasks`); an error when there are none.
@@ -632,9 +661,9 @@ impl ClosedLoop {
                     )?;
                     let record = condition == Condition::Adapted
                         && recording.as_ref().is_some_and(|r| r.gifs > 0);
+                    let mut driver = self.actions.drive(&mut controller, &world);
                     let (outcome, steps, gif) = if record {
-                        let (o, n, demo) =
-                            recorded_rollout(&mut world, &mut controller, &self.robot)?;
+                        let (o, n, demo) = recorded_rollout(&mut world, &mut driver, &self.robot)?;
                         let gif = match recording.as_mut() {
                             Some(r) => {
                                 r.gifs -= 1;
@@ -645,7 +674,7 @@ impl ClosedLoop {
                         };
                         (o, n, gif)
                     } else {
-                        let r = rollout(&mut world, &mut controller, false)?;
+                        let r = rollout(&mut world, &mut driver, false)?;
                         (r.outcome, r.steps, None)
                     };
                     let chosen = world.chosen();
@@ -764,13 +793,18 @@ pub fn evaluate<B: PatchBackend>(
     let manifest = Manifest::read(&info.data_dir)?;
     let scene = SceneKind::parse(&manifest.scene)?;
     let learner = load_learner(&ckpt, learners, losses, device)?;
+    config
+        .pose_control
+        .validate()
+        .map_err(|e| PipelineError::Config(format!("pose_control: {e}")))?;
     let world = ClosedLoop::new(
         scene,
         &manifest.robot,
         &learner.shapes(),
         ckpt.config.sampler.frames,
         config.episode_steps,
-    )?;
+    )?
+    .with_pose_protocol(config.pose_control);
     let tasks = world.tasks(Split::Test, config.max_tasks)?;
     let out = out_dir.map_or_else(|| run_dir.join("eval"), Path::to_path_buf);
     std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {

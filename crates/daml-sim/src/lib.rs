@@ -21,6 +21,8 @@
 //! * [`expert`]: scripted robot expert and the human motion generator.
 //! * [`record_robot_demo`], [`record_human_demo`]: `daml_core` demos of a task.
 //! * [`rollout`]: closed-loop evaluation of any [`Controller`] (e.g. an adapted policy).
+//! * [`pose_control`]: driving a policy whose action is a commanded tool pose (the Sawyer's
+//!   kinesthetic demos) through twists, with the appendix's test protocol.
 //! * [`SimSource`]: the world as a `daml-data` demo source (`paper_repro data generate`).
 //! * [`Outcome`]: success, misidentified task, or control failure.
 
@@ -34,6 +36,7 @@ pub mod layout;
 mod math;
 pub mod objects;
 pub mod outcome;
+pub mod pose_control;
 pub mod record;
 pub mod scene;
 pub mod scenes;
@@ -75,6 +78,10 @@ pub use objects::{
     SplitSizes,
 };
 pub use outcome::{Outcome, OutcomeCounts, OutcomeKind, SceneOutcome};
+pub use pose_control::{
+    pose_from_gripper_points, twist_toward, ActionInterface, Driver, PoseFollower, PoseProtocol,
+    PoseStage,
+};
 pub use record::{
     record_human_demo, record_robot_demo, record_robot_demo_in, rollout, run_expert, Controller,
     PolicyController, RobotDemoKind, Rollout,

@@ -164,6 +164,12 @@ impl SimSource {
         &self.config
     }
 
+    /// How its robot demos are recorded (from the robot: `pr2` teleoperated, `sawyer`
+    /// kinesthetic), which decides what their actions are.
+    pub fn demo_kind(&self) -> RobotDemoKind {
+        self.kind
+    }
+
     /// Every task of a split, one per target id, in library order.
     pub fn task_specs(&self, split: Split) -> crate::Result<Vec<TaskSpec>> {
         let scene = self.config.scene;

@@ -84,3 +84,8 @@ fn every_table1_cell_of_every_preset_takes_a_step() {
 fn every_table2_cell_of_every_preset_takes_a_step() {
     every_cell_of::<table2::Table2Experiment>();
 }
+
+#[test]
+fn every_sawyer_cell_of_every_preset_takes_a_step() {
+    every_cell_of::<sawyer::SawyerExperiment>();
+}

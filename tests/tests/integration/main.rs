@@ -9,6 +9,7 @@ mod experiment_configs;
 mod loss_conformance;
 mod parallel_cells;
 mod rollout_validation;
+mod sawyer_smoke;
 mod table1_smoke;
 mod table2_smoke;
 mod user_learner_table1;

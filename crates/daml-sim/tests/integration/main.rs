@@ -7,4 +7,5 @@ mod common;
 
 mod conformance;
 mod objects;
+mod pose_control;
 mod scenes;
