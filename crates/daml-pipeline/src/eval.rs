@@ -779,6 +779,10 @@ pub fn evaluate<B: PatchBackend>(
             config.background, config.domain
         )));
     }
+    config
+        .pose_control
+        .validate()
+        .map_err(|e| PipelineError::Config(format!("pose_control: {e}")))?;
     let ckpt_path = match config.checkpoint.as_str() {
         "best" => run_dir.join("best.json"),
         "last" => run_dir.join("checkpoint.json"),
@@ -793,10 +797,6 @@ pub fn evaluate<B: PatchBackend>(
     let manifest = Manifest::read(&info.data_dir)?;
     let scene = SceneKind::parse(&manifest.scene)?;
     let learner = load_learner(&ckpt, learners, losses, device)?;
-    config
-        .pose_control
-        .validate()
-        .map_err(|e| PipelineError::Config(format!("pose_control: {e}")))?;
     let world = ClosedLoop::new(
         scene,
         &manifest.robot,
@@ -918,6 +918,49 @@ mod tests {
         let c: EvalConfig = serde_json::from_str(r#"{"background": "novel-2"}"#).unwrap();
         assert_eq!(c.background, EvalBackground::Novel2);
         assert!(serde_json::from_str::<EvalConfig>(r#"{"background": "novel-3"}"#).is_err());
+    }
+
+    #[test]
+    fn pose_actions_are_chosen_by_the_robot_demos_and_configured_in_the_eval() {
+        let shapes = daml_core::DataShapes {
+            scene: "placing".into(),
+            image_height: 16,
+            image_width: 16,
+            depth: false,
+            state_dim: 9,
+            action_dim: 9,
+            gripper: true,
+            final_pose_dim: 9,
+            contact_pose: false,
+        };
+        let world = |robot: &str| {
+            ClosedLoop::new(SceneKind::Placing, robot, &shapes, 4, None)
+                .unwrap()
+                .actions
+        };
+        assert_eq!(world("pr2"), ActionInterface::Native);
+        assert_eq!(
+            world("sawyer"),
+            ActionInterface::GripperPointPoses(PoseProtocol::default())
+        );
+        let custom = PoseProtocol {
+            reach_steps: 5,
+            ..PoseProtocol::default()
+        };
+        let configured = ClosedLoop::new(SceneKind::Placing, "sawyer", &shapes, 4, None)
+            .unwrap()
+            .with_pose_protocol(custom);
+        assert_eq!(
+            configured.actions,
+            ActionInterface::GripperPointPoses(custom)
+        );
+        // Left out of the serialised settings at its default; parsed with its defaults.
+        let json = serde_json::to_string(&EvalConfig::default()).unwrap();
+        assert!(!json.contains("pose_control"), "{json}");
+        let c: EvalConfig =
+            serde_json::from_str(r#"{"pose_control": {"reach_steps": 5}}"#).unwrap();
+        assert_eq!(c.pose_control, custom);
+        assert!(serde_json::from_str::<EvalConfig>(r#"{"pose_control": {"steps": 5}}"#).is_err());
     }
 
     #[test]
