@@ -13,9 +13,9 @@
 //! points ([`pose_from_gripper_points`]: the frame of the triangle they span, so the rotation
 //! comes from all three and a prediction that is not exactly rigid still gives a rotation),
 //! and the twist is the one that moves the tool there in one control step, `(p* - p) / dt`
-//! and `log(R* R^T) / dt`, each clamped to the configured speeds
-//! ([`SimConfig::max_linear_speed`], [`SimConfig::max_angular_speed`]) exactly as
-//! [`World::step_twist`] clamps any twist. It is zero at the goal. The current pose comes
+//! and `log(R* R^T) / dt`, each clamped to the configured speeds (`SimConfig`'s
+//! `max_linear_speed` and `max_angular_speed`) exactly as [`World::step_twist`] clamps any
+//! twist. It is zero at the goal. The current pose comes
 //! from the gripper points in the observation's robot state (what a policy sees), not from
 //! privileged simulator state.
 //!
