@@ -15,9 +15,8 @@
 //! and the twist is the one that moves the tool there in one control step, `(p* - p) / dt`
 //! and `log(R* R^T) / dt`, each clamped to the configured speeds (`SimConfig`'s
 //! `max_linear_speed` and `max_angular_speed`) exactly as [`World::step_twist`] clamps any
-//! twist. It is zero at the goal. The current pose comes
-//! from the gripper points in the observation's robot state (what a policy sees), not from
-//! privileged simulator state.
+//! twist. It is zero at the goal. The current pose comes from the gripper points in the
+//! observation's robot state (what a policy sees), not from privileged simulator state.
 //!
 //! **The protocol** (appendix, "Sawyer Robot Experiments": "the first image frame is used to
 //! predict the final end-effector pose of the robot. After the robot reaches the predicted
