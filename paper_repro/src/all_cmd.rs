@@ -63,6 +63,7 @@ impl TableEntry {
 const TABLES: &[TableEntry] = &[
     TableEntry::of::<table1::Table1Experiment>(),
     TableEntry::of::<table2::Table2Experiment>(),
+    TableEntry::of::<sawyer::SawyerExperiment>(),
 ];
 
 fn check_preset<E: Experiment>(preset: &str) -> anyhow::Result<()> {
@@ -116,6 +117,6 @@ mod tests {
         }
         assert!(TABLES.iter().any(|t| (t.check)("no-such-preset").is_err()));
         let ids: Vec<&str> = TABLES.iter().map(|t| t.id).collect();
-        assert_eq!(ids[..2], ["table1", "table2"]);
+        assert_eq!(ids[..3], ["table1", "table2", "sawyer"]);
     }
 }

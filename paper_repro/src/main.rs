@@ -3,8 +3,8 @@
 //! Subcommands: `bench` (meta-training speed against the JAX reference), `sim` (render
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
-//! evaluation), `table1` and `table2` (Tables 1 and 2 of the paper, from data generation to
-//! the table), and `all` (every table with one preset).
+//! evaluation), `table1`, `table2` and `sawyer` (Tables 1 and 2 and the Sawyer experiment of
+//! the paper, from data generation to the table), and `all` (every table with one preset).
 
 mod all_cmd;
 mod backend;
@@ -47,6 +47,9 @@ enum Command {
     /// Table 2: pushing from human demos filmed in another room, on a seen and two novel
     /// backgrounds (data, training, evaluation).
     Table2(run_cmd::TableArgs),
+    /// The Sawyer experiment: placing from human demos, meta-trained on kinesthetic robot
+    /// demos, pose actions under the appendix's test protocol (data, training, evaluation).
+    Sawyer(run_cmd::TableArgs),
     /// Every table of the paper with one preset, one after another (OUT/<table>, OUT/all.md).
     All(all_cmd::AllArgs),
 }
@@ -69,6 +72,7 @@ fn main() {
         Command::Plot(args) => run_cmd::run_plot(args),
         Command::Table1(args) => run_cmd::run_table::<table1::Table1Experiment>(args),
         Command::Table2(args) => run_cmd::run_table::<table2::Table2Experiment>(args),
+        Command::Sawyer(args) => run_cmd::run_table::<sawyer::SawyerExperiment>(args),
         Command::All(args) => all_cmd::run_all(args),
     };
     if let Err(e) = result {
