@@ -3,8 +3,8 @@
 //! Subcommands: `bench` (meta-training speed against the JAX reference), `sim` (render
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
-//! evaluation), `table1` and `table2` (Tables 1 and 2 of the paper, from data generation to
-//! the table).
+//! evaluation), `table1`, `table2` and `table3` (Tables 1, 2 and 3 of the paper, from data
+//! generation to the table).
 
 mod backend;
 mod bench_cmd;
@@ -46,6 +46,9 @@ enum Command {
     /// Table 2: pushing from human demos filmed in another room, on a seen and two novel
     /// backgrounds (data, training, evaluation).
     Table2(run_cmd::TableArgs),
+    /// Table 3: simulated 7-DoF pushing conditioned on a robot video, no domain shift (data,
+    /// training, evaluation).
+    Table3(run_cmd::TableArgs),
 }
 
 /// mimalloc keeps freed tensor buffers for the next meta-training step; glibc's malloc gives
@@ -66,6 +69,7 @@ fn main() {
         Command::Plot(args) => run_cmd::run_plot(args),
         Command::Table1(args) => run_cmd::run_table::<table1::Table1Experiment>(args),
         Command::Table2(args) => run_cmd::run_table::<table2::Table2Experiment>(args),
+        Command::Table3(args) => run_cmd::run_table::<table3::Table3Experiment>(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,4 +1,4 @@
-//! `paper_repro train`, `eval`, `export`, `table1` and `table2`: meta-training runs, their
+//! `paper_repro train`, `eval`, `export`, `table1`, `table2` and `table3`: meta-training runs, their
 //! evaluation on held-out objects, and the paper's tables (one code path for every
 //! experiment crate, generic over `daml_runner::Experiment`).
 
@@ -155,7 +155,7 @@ pub fn run_plot(a: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Arguments of `paper_repro table1` and `paper_repro table2`.
+/// Arguments of `paper_repro table1`, `table2` and `table3`.
 #[derive(Debug, Args)]
 pub struct TableArgs {
     /// Preset: smoke (tiny sizes, about a minute), cpu (the CPU reproduction), paper (the
@@ -396,7 +396,7 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `paper_repro table1` or `table2` (experiment `E`) on the chosen backend.
+/// Runs `paper_repro table1`, `table2` or `table3` (experiment `E`) on the chosen backend.
 pub fn run_table<E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
     let backend = a.backend;
     backend.run(TableJob::<E> {

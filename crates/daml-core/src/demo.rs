@@ -281,6 +281,16 @@ impl RobotDemo {
         self.frames.t
     }
 
+    /// The demo as a video: its frames, depth and provenance, without states and actions
+    /// (how a robot demo conditions a learner that adapts on videos).
+    pub fn video(&self) -> HumanDemo {
+        HumanDemo {
+            frames: self.frames.clone(),
+            depth: self.depth.clone(),
+            meta: self.meta.clone(),
+        }
+    }
+
     /// True when the demo has no frames.
     pub fn is_empty(&self) -> bool {
         self.frames.t == 0

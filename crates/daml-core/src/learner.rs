@@ -3,7 +3,7 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::{CoreError, HumanDemo, MetaBatch, ParamValues, Result};
+use crate::{CoreError, HumanDemo, MetaBatch, ParamValues, Result, RobotDemo};
 
 /// Losses of one meta-training (or validation) step, averaged over the tasks.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -102,6 +102,15 @@ pub trait MetaLearner {
 
     /// Adapts to a new task from one human demo (Algorithm 2).
     fn adapt(&self, demo: &HumanDemo) -> Result<Box<dyn AdaptedPolicy>>;
+
+    /// Adapts to a new task from one robot demo, actions included (MIL's conditioning: the
+    /// evaluation's `domain = "robot"`, Table 3). The default adapts on the demo's frames as
+    /// a video ([`RobotDemo::video`] through [`MetaLearner::adapt`]): a learner whose
+    /// adaptation reads no actions ignores them. A learner that can use the actions (DAML
+    /// with the behavioural-cloning inner loss) overrides it.
+    fn adapt_on_robot_demo(&self, demo: &RobotDemo) -> Result<Box<dyn AdaptedPolicy>> {
+        self.adapt(&demo.video())
+    }
 
     /// The policy without any demo (the `unadapted` control of the evaluation: how much
     /// does the demo help?).

@@ -7,7 +7,7 @@ use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor
 use daml_core::{
     state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, CoreError, DataShapes,
     HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations, ParamSet, ParamSpec,
-    ParamValues, Policy, Registry, Targets,
+    ParamValues, Policy, Registry, RobotDemo, Targets,
 };
 use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -885,6 +885,12 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
         Ok(Box::new(self.adapt_to(demo)?))
     }
 
+    /// With an adaptation loss that needs actions (`bc`: MIL), behavioural cloning on the
+    /// demo's actions ([`Daml::adapt_to_robot_demo`]); otherwise its frames as a video.
+    fn adapt_on_robot_demo(&self, demo: &RobotDemo) -> daml_core::Result<Box<dyn AdaptedPolicy>> {
+        Ok(Box::new(self.adapt_to_robot_demo(demo)?))
+    }
+
     fn unadapted(&self) -> daml_core::Result<Box<dyn AdaptedPolicy>> {
         Ok(Box::new(self.with_params(self.theta())))
     }
@@ -938,24 +944,8 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             )));
         }
         demo.validate()?;
+        self.check_frames(&demo.frames, demo.depth.is_some(), "human demo")?;
         let p = &self.config.policy;
-        if demo.frames.height != p.image_height
-            || demo.frames.width != p.image_width
-            || demo.frames.channels != 3
-        {
-            return Err(CoreError::shape(
-                "human demo frames",
-                format!("[T, 3, {}, {}]", p.image_height, p.image_width),
-                format!("{:?}", demo.frames.frame_shape()),
-            ));
-        }
-        if p.depth != demo.depth.is_some() {
-            return Err(CoreError::shape(
-                "human demo depth",
-                if p.depth { "present" } else { "absent" },
-                "the opposite",
-            ));
-        }
         let t = demo.frames.t;
         let to5 = |f: &daml_core::Frames| {
             Tensor::<B, 5>::from_data(
@@ -970,6 +960,60 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         };
         let (phi, _) = self.adapt_untracked(&obs, None)?;
         Ok(self.with_params(phi))
+    }
+
+    /// Algorithm 2 on a robot demo with its actions, as its concrete type
+    /// ([`MetaLearner::adapt_on_robot_demo`] boxes it). With an adaptation loss that needs
+    /// actions (`bc`), the inner step sees the demo as meta-training's robot inner demos are
+    /// seen (its states, or a zero state with `zero_inner_state`) and its actions as
+    /// targets; with any other loss it is [`Daml::adapt_to`] on the demo's frames.
+    pub fn adapt_to_robot_demo(&self, demo: &RobotDemo) -> daml_core::Result<AdaptedDaml<B, P>> {
+        if !AdaptationLoss::<B>::needs_actions(&*self.loss) {
+            return self.adapt_to(&demo.video());
+        }
+        demo.validate()?;
+        self.check_frames(&demo.frames, demo.depth.is_some(), "robot demo")?;
+        let p = &self.config.policy;
+        if demo.states.dim != p.state_dim || demo.actions.dim != p.action_dim {
+            return Err(CoreError::shape(
+                "robot demo state and action dims",
+                format!("{} and {}", p.state_dim, p.action_dim),
+                format!("{} and {}", demo.states.dim, demo.actions.dim),
+            ));
+        }
+        let mut obs = daml_core::robot_observations::<B>(&[demo], &self.device);
+        if self.config.zero_inner_state {
+            obs.state = obs.state.zeros_like();
+        }
+        let targets = daml_core::robot_targets::<B>(&[demo], &self.device);
+        let (phi, _) = self.adapt_untracked(&obs, Some(&targets))?;
+        Ok(self.with_params(phi))
+    }
+
+    /// Checks that a demo's frames (and depth) have the policy's image shape.
+    fn check_frames(
+        &self,
+        frames: &daml_core::Frames,
+        depth: bool,
+        what: &str,
+    ) -> daml_core::Result<()> {
+        let p = &self.config.policy;
+        if frames.height != p.image_height || frames.width != p.image_width || frames.channels != 3
+        {
+            return Err(CoreError::shape(
+                format!("{what} frames"),
+                format!("[T, 3, {}, {}]", p.image_height, p.image_width),
+                format!("{:?}", frames.frame_shape()),
+            ));
+        }
+        if p.depth != depth {
+            return Err(CoreError::shape(
+                format!("{what} depth"),
+                if p.depth { "present" } else { "absent" },
+                "the opposite",
+            ));
+        }
+        Ok(())
     }
 }
 

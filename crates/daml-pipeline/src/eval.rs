@@ -21,6 +21,19 @@
 //!   fails as *misidentified*, one that ignores it scores about chance;
 //! * `oracle`: adapted to a robot-domain demo of the same task (no domain shift).
 //!
+//! **Conditioned on a robot demo** (`domain = "robot"`, Table 3: no domain shift): the
+//! conditioning demo of every condition is a robot demo of the task recorded by the scripted
+//! expert, given to the learner *with* its states and actions through
+//! [`MetaLearner::adapt_on_robot_demo`]. A learner that adapts on videos only (the default
+//! of that method; DAML with the linear or temporal loss, the baselines) sees its frames:
+//! the paper's video-only conditioning. DAML with the behavioural-cloning inner loss (`bc`,
+//! MIL with actions) clones its actions. The demo is subsampled to the training frame count
+//! like a video, its images quantised and its states normalised as the sampler's are.
+//! `shuffled` is the mirrored task's robot demo; `oracle`, which elsewhere takes the domain
+//! shift away, has no shift to take away here: it is a *second* robot demo of the task
+//! (another seed, the oracle's seed of the other domains), through the same method, so the
+//! gap between `adapted` and `oracle` is the spread between two demos of one task.
+//!
 //! Every episode records which object (pushing) or container (placing) the arm chose first
 //! ([`EpisodeResult::chosen`]; the target is index 0), and each condition's summary the
 //! fraction of choosing episodes that chose the target.
@@ -58,7 +71,9 @@ pub struct EvalConfig {
     /// Held-out tasks to evaluate (default `None`: all, i.e. 12 pushing, 15 placing, 15
     /// pick-and-place objects).
     pub max_tasks: Option<usize>,
-    /// Domain of the conditioning human demo (default human-same-view, Table 1).
+    /// Domain of the conditioning demo (default `human-same-view`, Table 1;
+    /// `human-other-room`, Table 2; `robot`: a robot demo with its actions, Table 3, see
+    /// the module docs for what each condition then adapts on).
     pub domain: DataDomain,
     /// Which checkpoint: `best` (model selection by validation loss, default) or `last`.
     pub checkpoint: String,
@@ -85,6 +100,19 @@ pub struct EvalConfig {
     /// option existed stay valid.
     #[serde(skip_serializing_if = "EvalBackground::is_split")]
     pub background: EvalBackground,
+    /// Draws of the held-out textures per held-out object in a textured scene (sim-push;
+    /// default 1: each held-out task as the simulator lists it). With `n`, the held-out
+    /// tasks are the simulator's, then the same objects with each object's texture drawn
+    /// again from the held-out textures, `n - 1` times ([`texture_draws`]), draw by draw, so
+    /// that `max_tasks` keeps every object about equally often (the paper's 74 sim-push tasks
+    /// from 11 meshes: 7 draws, `max_tasks = 74`). Left out of the serialised settings at its
+    /// default, so earlier cells' fingerprints stay valid.
+    #[serde(skip_serializing_if = "is_one")]
+    pub texture_draws: u32,
+}
+
+fn is_one(v: &u32) -> bool {
+    *v == 1
 }
 
 /// Which background of the other room (`human-other-room`) the evaluation's human demos are
@@ -136,6 +164,7 @@ impl Default for EvalConfig {
             controls: true,
             episode_steps: None,
             background: EvalBackground::Split,
+            texture_draws: 1,
         }
     }
 }
@@ -305,16 +334,20 @@ impl Controller for NormalisedController {
     }
 }
 
-/// `t` evenly spaced frames of a demo, quantised like stored images.
-fn subsample(demo: &HumanDemo, t: usize) -> Result<HumanDemo> {
-    let len = demo.frames.t;
-    let idx: Vec<usize> = if t <= 1 || len <= 1 {
+/// `t` evenly spaced steps of a demo of `len` steps, the first and the last included.
+fn even_indices(len: usize, t: usize) -> Vec<usize> {
+    if t <= 1 || len <= 1 {
         vec![0; t.max(1)]
     } else {
         (0..t)
             .map(|i| ((i as f64) * (len - 1) as f64 / (t - 1) as f64).round() as usize)
             .collect()
-    };
+    }
+}
+
+/// `t` evenly spaced frames of a demo, quantised like stored images.
+fn subsample(demo: &HumanDemo, t: usize) -> Result<HumanDemo> {
+    let idx = even_indices(demo.frames.t, t);
     let pick = |f: &Frames, q: bool| -> Result<Frames> {
         let n = f.channels * f.height * f.width;
         let mut data = Vec::with_capacity(idx.len() * n);
@@ -430,6 +463,37 @@ pub fn mirrored_task(task: &TaskSpec) -> Result<TaskSpec> {
     })
 }
 
+/// `tasks` followed by `draws - 1` copies in which every object's texture is drawn again
+/// from `textures` (deterministically from the target, the draw and the object's place);
+/// tasks without textures are refused when `draws > 1`.
+pub fn texture_draws(tasks: &[TaskSpec], draws: u32, textures: &[u32]) -> Result<Vec<TaskSpec>> {
+    if draws == 0 {
+        return Err(PipelineError::Config(
+            "texture_draws must be at least 1".into(),
+        ));
+    }
+    if draws > 1 && (textures.is_empty() || tasks.iter().any(|t| t.textures.is_empty())) {
+        return Err(PipelineError::Config(format!(
+            "texture_draws = {draws}: only a textured scene (sim-push) has textures to draw"
+        )));
+    }
+    let mut out = tasks.to_vec();
+    for draw in 1..u64::from(draws) {
+        out.extend(tasks.iter().map(|t| {
+            TaskSpec {
+                textures: (0..t.textures.len())
+                    .map(|k| {
+                        let pick = episode_seed(u64::from(t.target), k, draw);
+                        textures[(pick % textures.len() as u64) as usize]
+                    })
+                    .collect(),
+                ..t.clone()
+            }
+        }));
+    }
+    Ok(out)
+}
+
 /// A human demo of `task` recorded by `source`, on the background `background` picks.
 fn human_demo(
     source: &SimSource,
@@ -455,6 +519,114 @@ fn robot_video(source: &SimSource, task: &TaskSpec, index: u32, seed: u64) -> Re
             meta: r.meta,
         }),
         Demo::Human(_) => Err(PipelineError::Config("expected a robot demo".into())),
+    }
+}
+
+/// A robot-domain demo of `task` with its states and actions (the conditioning demo of the
+/// evaluation's `domain = "robot"`).
+fn robot_demo(source: &SimSource, task: &TaskSpec, index: u32, seed: u64) -> Result<RobotDemo> {
+    match source.record_spec(task, DataDomain::Robot, index, seed)? {
+        Demo::Robot(r) => Ok(r),
+        Demo::Human(_) => Err(PipelineError::Config("expected a robot demo".into())),
+    }
+}
+
+/// `t` evenly spaced steps of a robot demo as meta-training's sampler gives them: images
+/// quantised like stored ones, states normalised with the training statistics.
+fn subsample_robot(
+    demo: &RobotDemo,
+    t: usize,
+    normalization: Option<&StateNormalization>,
+) -> Result<RobotDemo> {
+    let mut r = demo.select(&even_indices(demo.frames.t, t));
+    r.frames.data = quantised(&r.frames.data);
+    if let Some(n) = normalization {
+        n.apply(&mut r.states)?;
+    }
+    Ok(r)
+}
+
+/// What conditions the policy of one condition of a task.
+enum Conditioning {
+    /// Nothing: the unadapted policy.
+    Nothing,
+    /// A video (a human demo, or a robot demo's frames), through [`MetaLearner::adapt`].
+    Video(HumanDemo),
+    /// A robot demo with its actions, through [`MetaLearner::adapt_on_robot_demo`].
+    Robot(RobotDemo),
+}
+
+impl Conditioning {
+    /// The conditioning demo of `condition` for task number `ti` (see [`EvalConfig::domain`]):
+    /// with a human `domain`, human videos (the oracle: a robot demo's frames); with
+    /// `robot`, robot demos with their actions (the oracle: another robot demo of the task).
+    fn of(
+        source: &SimSource,
+        task: &TaskSpec,
+        condition: Condition,
+        trials: &Trials<'_>,
+        ti: usize,
+    ) -> Result<Conditioning> {
+        let index = ti as u32;
+        let seed = |k: u64| episode_seed(trials.seed, ti, u64::MAX - k);
+        let human = |task: &TaskSpec, k: u64| {
+            human_demo(
+                source,
+                task,
+                trials.domain,
+                trials.background,
+                index,
+                seed(k),
+            )
+        };
+        let robot = trials.domain == DataDomain::Robot;
+        Ok(match (condition, robot) {
+            (Condition::Unadapted, _) => Conditioning::Nothing,
+            (Condition::Adapted, false) => Conditioning::Video(human(task, 0)?),
+            (Condition::Shuffled, false) => Conditioning::Video(human(&mirrored_task(task)?, 1)?),
+            (Condition::Oracle, false) => {
+                Conditioning::Video(robot_video(source, task, index, seed(2))?)
+            }
+            (Condition::Adapted, true) => {
+                Conditioning::Robot(robot_demo(source, task, index, seed(0))?)
+            }
+            (Condition::Shuffled, true) => {
+                Conditioning::Robot(robot_demo(source, &mirrored_task(task)?, index, seed(1))?)
+            }
+            (Condition::Oracle, true) => {
+                Conditioning::Robot(robot_demo(source, task, index, seed(2))?)
+            }
+        })
+    }
+
+    /// The demo's frames as a video (for the rollout GIFs), when there is a demo.
+    fn video(&self) -> Option<HumanDemo> {
+        match self {
+            Conditioning::Nothing => None,
+            Conditioning::Video(v) => Some(v.clone()),
+            Conditioning::Robot(r) => Some(r.video()),
+        }
+    }
+
+    /// The policy it gives: adapted on `frames` evenly spaced steps of the demo (states
+    /// normalised with `normalization`), or theta; and who made the demo (`none`).
+    fn adapt(
+        &self,
+        learner: &dyn MetaLearner,
+        frames: usize,
+        normalization: Option<&StateNormalization>,
+    ) -> Result<(Box<dyn AdaptedPolicy>, String)> {
+        Ok(match self {
+            Conditioning::Nothing => (learner.unadapted()?, "none".to_string()),
+            Conditioning::Video(v) => (
+                learner.adapt(&subsample(v, frames)?)?,
+                v.meta.demonstrator.clone(),
+            ),
+            Conditioning::Robot(r) => (
+                learner.adapt_on_robot_demo(&subsample_robot(r, frames, normalization)?)?,
+                r.meta.demonstrator.clone(),
+            ),
+        })
     }
 }
 
@@ -561,61 +733,25 @@ impl ClosedLoop {
         bar: &indicatif::ProgressBar,
     ) -> Result<(BTreeMap<Condition, ConditionSummary>, Vec<EpisodeResult>)> {
         let source = &self.source;
-        let Trials {
-            conditions,
-            trials,
-            domain,
-            background,
-            seed,
-        } = *trials;
+        let (conditions, seed) = (trials.conditions, trials.seed);
         let mut summaries: BTreeMap<Condition, ConditionSummary> = BTreeMap::new();
         let mut episodes = Vec::new();
         for (ti, task) in tasks.iter().enumerate() {
-            let index = ti as u32;
-            let human = human_demo(
-                source,
-                task,
-                domain,
-                background,
-                index,
-                episode_seed(seed, ti, u64::MAX),
-            )?;
+            // The demo of the adapted condition, shown beside its recorded rollouts.
+            let mut shown: Option<HumanDemo> = None;
             for &condition in conditions {
-                // The conditioning video (None: no adaptation) and who made it.
-                let control_video = match condition {
-                    Condition::Adapted | Condition::Unadapted => None,
-                    Condition::Shuffled => Some(human_demo(
-                        source,
-                        &mirrored_task(task)?,
-                        domain,
-                        background,
-                        index,
-                        episode_seed(seed, ti, u64::MAX - 1),
-                    )?),
-                    Condition::Oracle => Some(robot_video(
-                        source,
-                        task,
-                        index,
-                        episode_seed(seed, ti, u64::MAX - 2),
-                    )?),
-                };
-                let video = match condition {
-                    Condition::Adapted => Some(&human),
-                    _ => control_video.as_ref(),
-                };
-                let (policy, demonstrator) = match video {
-                    Some(v) => (
-                        learner.adapt(&subsample(v, self.frames)?)?,
-                        v.meta.demonstrator.clone(),
-                    ),
-                    None => (learner.unadapted()?, "none".to_string()),
-                };
+                let conditioning = Conditioning::of(source, task, condition, trials, ti)?;
+                if condition == Condition::Adapted {
+                    shown = conditioning.video();
+                }
+                let (policy, demonstrator) =
+                    conditioning.adapt(learner, self.frames, normalization)?;
                 let mut controller = NormalisedController {
                     policy,
                     normalization: normalization.cloned(),
                 };
                 let summary = summaries.entry(condition).or_default();
-                for trial in 0..trials {
+                for trial in 0..trials.trials {
                     // The same placements for every condition: the trials are paired.
                     let episode = episode_seed(seed, ti, u64::from(trial));
                     // Nothing carries over from the previous trial (a recurrent state).
@@ -632,14 +768,15 @@ impl ClosedLoop {
                     )?;
                     let record = condition == Condition::Adapted
                         && recording.as_ref().is_some_and(|r| r.gifs > 0);
-                    let (outcome, steps, gif) = if record {
+                    let shown = shown.as_ref().filter(|_| record);
+                    let (outcome, steps, gif) = if let Some(shown) = shown {
                         let (o, n, demo) =
                             recorded_rollout(&mut world, &mut controller, &self.robot)?;
                         let gif = match recording.as_mut() {
                             Some(r) => {
                                 r.gifs -= 1;
                                 let stem = format!("rollout-{}-trial{trial}", task.id());
-                                Some(write_rollout(r.dir, &stem, trial, &human, &demo)?)
+                                Some(write_rollout(r.dir, &stem, trial, shown, &demo)?)
                             }
                             None => None,
                         };
@@ -699,7 +836,14 @@ fn write_rollout(
         &dir.join(&name),
         &[
             daml_report::GifPanel {
-                label: "human demo".into(),
+                label: format!(
+                    "{} demo",
+                    if human.meta.domain == "robot" {
+                        "robot"
+                    } else {
+                        "human"
+                    }
+                ),
                 frames: &human.frames,
             },
             daml_report::GifPanel {
@@ -734,14 +878,12 @@ pub fn evaluate<B: PatchBackend>(
     if config.trials == 0 {
         return Err(PipelineError::Config("trials must be at least 1".into()));
     }
+    if config.max_tasks == Some(0) {
+        return Err(PipelineError::Config("max_tasks must be at least 1".into()));
+    }
     if config.episode_steps == Some(0) {
         return Err(PipelineError::Config(
             "episode_steps must be at least 1".into(),
-        ));
-    }
-    if !config.domain.is_human() {
-        return Err(PipelineError::Config(
-            "the conditioning demo must come from a human domain".into(),
         ));
     }
     if !config.background.is_split() && config.domain != DataDomain::HumanOtherRoom {
@@ -771,7 +913,14 @@ pub fn evaluate<B: PatchBackend>(
         ckpt.config.sampler.frames,
         config.episode_steps,
     )?;
-    let tasks = world.tasks(Split::Test, config.max_tasks)?;
+    let mut tasks = texture_draws(
+        &world.tasks(Split::Test, None)?,
+        config.texture_draws,
+        &daml_sim::objects::sim_push_texture_ids(Split::Test),
+    )?;
+    if let Some(n) = config.max_tasks {
+        tasks.truncate(n);
+    }
     let out = out_dir.map_or_else(|| run_dir.join("eval"), Path::to_path_buf);
     std::fs::create_dir_all(&out).map_err(|source| PipelineError::Io {
         path: out.clone(),
@@ -884,6 +1033,111 @@ mod tests {
         let c: EvalConfig = serde_json::from_str(r#"{"background": "novel-2"}"#).unwrap();
         assert_eq!(c.background, EvalBackground::Novel2);
         assert!(serde_json::from_str::<EvalConfig>(r#"{"background": "novel-3"}"#).is_err());
+    }
+
+    #[test]
+    fn a_robot_domain_conditions_every_condition_on_a_robot_demo() {
+        let source = SimSource::new(SimSourceConfig {
+            scene: SceneKind::SimPush,
+            sim: SimConfig {
+                resolution: Resolution {
+                    width: 16,
+                    height: 16,
+                },
+                ..SimConfig::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        let task = source.task_specs(Split::Test).unwrap().remove(0);
+        let trials = Trials {
+            conditions: &Condition::ALL,
+            trials: 1,
+            domain: DataDomain::Robot,
+            background: EvalBackground::Split,
+            seed: 1000,
+        };
+        let of = |c: Condition| Conditioning::of(&source, &task, c, &trials, 0).unwrap();
+        let robot = |c: Condition| match of(c) {
+            Conditioning::Robot(r) => r,
+            _ => panic!("{c:?}: not a robot demo"),
+        };
+        assert!(matches!(of(Condition::Unadapted), Conditioning::Nothing));
+        let (adapted, shuffled, oracle) = (
+            robot(Condition::Adapted),
+            robot(Condition::Shuffled),
+            robot(Condition::Oracle),
+        );
+        for r in [&adapted, &shuffled, &oracle] {
+            assert_eq!(r.meta.domain, "robot");
+            assert_eq!((r.states.dim, r.actions.dim), (23, 7));
+            assert_eq!(r.frames.t, 100);
+        }
+        // The mirrored task's demo, and a second demo of the task for the oracle.
+        assert_eq!(adapted.meta.task_id, task.id());
+        assert_eq!(shuffled.meta.task_id, mirrored_task(&task).unwrap().id());
+        assert_eq!(oracle.meta.task_id, task.id());
+        assert_ne!(oracle.meta.seed, adapted.meta.seed);
+        // Subsampled like a video, with the actions of the kept steps.
+        let norm = StateNormalization {
+            mean: vec![1.0; 23],
+            std: vec![2.0; 23],
+            samples: 1,
+        };
+        let short = subsample_robot(&adapted, 10, Some(&norm)).unwrap();
+        assert_eq!(
+            (short.frames.t, short.states.t, short.actions.t),
+            (10, 10, 10)
+        );
+        assert_eq!(short.actions.row(9), adapted.actions.row(99));
+        assert_eq!(
+            short.states.row(0)[0],
+            (adapted.states.row(0)[0] - 1.0) / 2.0
+        );
+        assert_eq!(
+            short.frames.frame(0).to_vec(),
+            quantised(adapted.frames.frame(0))
+        );
+        // The same tasks in a human domain: sim-push has no human demonstrator.
+        let human = Trials {
+            domain: DataDomain::HumanSameView,
+            ..trials
+        };
+        assert!(Conditioning::of(&source, &task, Condition::Adapted, &human, 0).is_err());
+    }
+
+    #[test]
+    fn texture_draws_repeat_the_tasks_with_other_held_out_textures() {
+        let source = SimSource::new(SimSourceConfig {
+            scene: SceneKind::SimPush,
+            ..Default::default()
+        })
+        .unwrap();
+        let tasks = source.task_specs(Split::Test).unwrap();
+        let textures = daml_sim::objects::sim_push_texture_ids(Split::Test);
+        assert_eq!(texture_draws(&tasks, 1, &textures).unwrap(), tasks);
+        let drawn = texture_draws(&tasks, 7, &textures).unwrap();
+        assert_eq!(drawn.len(), 7 * tasks.len());
+        assert_eq!(&drawn[..tasks.len()], &tasks[..]);
+        let ids: std::collections::BTreeSet<String> = drawn.iter().map(|t| t.id()).collect();
+        assert_eq!(ids.len(), drawn.len(), "every draw is another task");
+        for (i, t) in drawn.iter().enumerate() {
+            let base = &tasks[i % tasks.len()];
+            assert_eq!((t.target, &t.distractors), (base.target, &base.distractors));
+            assert!(t.textures.iter().all(|x| textures.contains(x)));
+        }
+        // Untextured tasks have nothing to draw; zero draws are refused.
+        let pushing = SimSource::new(SimSourceConfig::default())
+            .unwrap()
+            .task_specs(Split::Test)
+            .unwrap();
+        assert!(texture_draws(&pushing, 2, &textures).is_err());
+        assert_eq!(texture_draws(&pushing, 1, &textures).unwrap(), pushing);
+        assert!(texture_draws(&tasks, 0, &textures).is_err());
+        // Left out of the serialised settings at its default.
+        let json = serde_json::to_string(&EvalConfig::default()).unwrap();
+        assert!(!json.contains("texture_draws"), "{json}");
+        assert!(!json.contains("\"robot\""), "{json}");
     }
 
     #[test]

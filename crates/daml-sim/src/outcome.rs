@@ -15,6 +15,13 @@ pub trait SceneOutcome {
     fn in_goal(&self, _world: &World) -> bool {
         false
     }
+
+    /// Planar displacement from its start beyond which an object counts as chosen by the
+    /// actor in a scene whose targets are objects ([`World::chosen`]; default
+    /// [`crate::world::CHOSEN_DISPLACEMENT`], 1 cm).
+    fn chosen_displacement(&self) -> f64 {
+        crate::world::CHOSEN_DISPLACEMENT
+    }
 }
 
 /// How an episode ended.

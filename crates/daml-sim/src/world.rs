@@ -20,12 +20,14 @@ use crate::task::{SceneKind, Targets, TaskSpec};
 use crate::{Result, SimError};
 
 pub use crate::scenes::{
-    GRASP_RADIUS, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE, SIM_PUSH_GOAL,
-    SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS,
+    GRASP_RADIUS, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE,
+    SIM_PUSH_CHOSEN_DISPLACEMENT, SIM_PUSH_GOAL, SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS,
 };
 
 /// Planar displacement from its start beyond which an object counts as moved by the actor
-/// (the first one moved is the one [`World::chosen`] reports in the pushing scenes).
+/// (the first one moved is the one [`World::chosen`] reports in the pushing scenes; a scene
+/// may set its own, [`SceneOutcome::chosen_displacement`](crate::SceneOutcome::chosen_displacement):
+/// sim-push 3 cm).
 pub const CHOSEN_DISPLACEMENT: f64 = 0.01;
 /// An object whose centre is this far below the table top has fallen off the table.
 pub const FELL_OFF_DEPTH: f64 = 0.05;
@@ -254,7 +256,9 @@ impl World {
     }
 
     /// What the actor chose first, as an index (0 = the target): in pushing and sim-push the
-    /// first object moved more than [`CHOSEN_DISPLACEMENT`] from its start, in placing and
+    /// first object moved more than the scene's
+    /// [`SceneOutcome::chosen_displacement`](crate::SceneOutcome::chosen_displacement) from
+    /// its start ([`CHOSEN_DISPLACEMENT`], sim-push 3 cm), in placing and
     /// pick-place the container the item was first released over or landed in. `None` while
     /// nothing was chosen.
     pub fn chosen(&self) -> Option<usize> {
@@ -555,9 +559,10 @@ impl World {
         if self.chosen.is_none() {
             if pushing {
                 // The object moved furthest, if any moved past the threshold this step.
+                let threshold = self.scene.chosen_displacement();
                 self.chosen = (0..self.objects.len())
                     .map(|i| (i, self.moved(i)))
-                    .filter(|(_, d)| *d > CHOSEN_DISPLACEMENT)
+                    .filter(|(_, d)| *d > threshold)
                     .max_by(|a, b| a.1.total_cmp(&b.1))
                     .map(|(i, _)| i);
             } else if self.held.is_none() && !self.objects.is_empty() {

@@ -8,14 +8,18 @@
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use daml_data::{Dataset, DatasetOptions, MetaBatchSampler, Split};
+use daml_data::{Dataset, DatasetOptions, InnerDemo, MetaBatchSampler, Split};
 use daml_pipeline::{build_learner, builtin_learners, dataset_shapes, CpuBackend};
 use daml_runner::{ensure_dataset, CellPlan, Experiment, ExperimentConfig};
 
 /// One meta-training step of `plan`'s learner on a one-task dataset under `out`.
 fn takes_a_step(plan: &CellPlan, out: &std::path::Path) -> Result<f64, String> {
     let mut data = plan.data.clone();
-    data.demos_per_task = 1;
+    // A robot inner demo is a second robot demo of the task.
+    data.demos_per_task = match plan.train.sampler.inner {
+        InnerDemo::Robot => 2,
+        InnerDemo::Human => 1,
+    };
     data.train_tasks = Some(1);
     data.validation_tasks = Some(0);
     data.held_out_tasks = Some(0);
@@ -83,4 +87,9 @@ fn every_table1_cell_of_every_preset_takes_a_step() {
 #[test]
 fn every_table2_cell_of_every_preset_takes_a_step() {
     every_cell_of::<table2::Table2Experiment>();
+}
+
+#[test]
+fn every_table3_cell_of_every_preset_takes_a_step() {
+    every_cell_of::<table3::Table3Experiment>();
 }

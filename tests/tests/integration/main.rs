@@ -11,5 +11,6 @@ mod parallel_cells;
 mod rollout_validation;
 mod table1_smoke;
 mod table2_smoke;
+mod table3_smoke;
 mod user_learner_table1;
 mod user_loss_table1;

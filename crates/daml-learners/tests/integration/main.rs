@@ -14,5 +14,6 @@ mod support;
 mod config_errors;
 mod conformance;
 mod registry;
+mod robot_demo;
 mod synthetic;
 mod which_object;

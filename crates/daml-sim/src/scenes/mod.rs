@@ -10,4 +10,6 @@ mod sim_push;
 pub use pick_place::{PickPlace, GRASP_RADIUS};
 pub use placing::Placing;
 pub use pushing::{Pushing, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE};
-pub use sim_push::{SimPush, SIM_PUSH_GOAL, SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS};
+pub use sim_push::{
+    SimPush, SIM_PUSH_CHOSEN_DISPLACEMENT, SIM_PUSH_GOAL, SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS,
+};

@@ -24,6 +24,9 @@ pub const SIM_PUSH_GOAL: [f64; 3] = [0.4, 0.2, 0.0];
 pub const SIM_PUSH_GOAL_SQ: f64 = 0.017;
 /// Sim-push success: steps inside the goal region needed.
 pub const SIM_PUSH_GOAL_STEPS: usize = 10;
+/// Sim-push: an object moved this far (planar, from its start) counts as chosen
+/// ([`World::chosen`]); also the distance a distractor must move for a misidentified task.
+pub const SIM_PUSH_CHOSEN_DISPLACEMENT: f64 = 0.03;
 
 /// The sim-push scene.
 #[derive(Debug, Clone, Copy, Default)]
@@ -188,7 +191,10 @@ impl SceneOutcome for SimPush {
                 OutcomeKind::Success,
                 format!("target in the goal region for {steps} steps"),
             )
-        } else if world.object_count() > 1 && moved(1) > 0.03 && moved(1) > moved(0) {
+        } else if world.object_count() > 1
+            && moved(1) > SIM_PUSH_CHOSEN_DISPLACEMENT
+            && moved(1) > moved(0)
+        {
             (
                 OutcomeKind::MisidentifiedTask,
                 if world.fell_off(1) {
@@ -210,6 +216,14 @@ impl SceneOutcome for SimPush {
             )
         };
         Outcome { kind, reason }
+    }
+
+    /// 3 cm, the distance of the scene's misidentification rule, so that an episode is
+    /// never "distractor chosen first" for a nudge that the outcome does not count as going
+    /// for the distractor. On the expert's episodes it chooses as 1 cm does (the scenes test
+    /// `the_sim_push_expert_mostly_chooses_the_target_first`).
+    fn chosen_displacement(&self) -> f64 {
+        SIM_PUSH_CHOSEN_DISPLACEMENT
     }
 
     /// The target's centre within `sqrt(SIM_PUSH_GOAL_SQ)` of the goal (planar).

@@ -516,3 +516,44 @@ fn a_urdf_from_a_file_drives_the_scene_and_a_malformed_one_is_an_error() {
     assert!(err.to_string().contains("broken.urdf"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Sim-push's "target first" statistic on the expert's own episodes (held-out tasks): the
+/// object chosen first (moved 3 cm, `daml_sim::world::SIM_PUSH_CHOSEN_DISPLACEMENT`, the
+/// scene's misidentification distance) is the first one moved 1 cm as well, and it is the
+/// target in 14 of these 16 episodes. In the other two (seeds 2 and 4) the arm hits the
+/// distractor on its way down behind the target (in seed 2 it knocks it off the table) and
+/// still pushes the target through the goal region: the statistic reports what happened,
+/// and the expert's demos are not always clean (a known limitation of the scripted expert,
+/// which also pushes the target on past the goal once it has crossed the goal region).
+#[test]
+fn the_sim_push_expert_mostly_chooses_the_target_first() {
+    let kind = SceneKind::SimPush;
+    let (mut episodes, mut target_first) = (0, 0);
+    for seed in 0..16 {
+        let task = sample_task(kind, kind.default_object_set(), Split::Test, seed).unwrap();
+        let mut world =
+            World::new(&task, Domain::Robot, robot(), &SimConfig::default(), seed).unwrap();
+        let mut expert = Expert::for_world(&world);
+        let mut first_past_1cm = None;
+        for _ in 0..world.episode_steps() {
+            let c = expert.command(&mut world).unwrap();
+            let qdot: Vec<f64> = world
+                .arm()
+                .twist_to_joint_velocities_world(&world, &c.twist);
+            world.step_joint_velocities(&qdot).unwrap();
+            if first_past_1cm.is_none() {
+                first_past_1cm = (0..world.object_count())
+                    .find(|&i| world.moved(i) > daml_sim::world::CHOSEN_DISPLACEMENT);
+            }
+        }
+        assert!(
+            world.outcome().success(),
+            "seed {seed}: {:?}",
+            world.outcome()
+        );
+        assert_eq!(world.chosen(), first_past_1cm, "seed {seed}");
+        episodes += 1;
+        target_first += usize::from(world.chosen() == Some(0));
+    }
+    assert_eq!((episodes, target_first), (16, 14));
+}
