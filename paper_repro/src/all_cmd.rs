@@ -64,6 +64,7 @@ const TABLES: &[TableEntry] = &[
     TableEntry::of::<table1::Table1Experiment>(),
     TableEntry::of::<table2::Table2Experiment>(),
     TableEntry::of::<sawyer::SawyerExperiment>(),
+    TableEntry::of::<table3::Table3Experiment>(),
 ];
 
 fn check_preset<E: Experiment>(preset: &str) -> anyhow::Result<()> {
@@ -117,6 +118,6 @@ mod tests {
         }
         assert!(TABLES.iter().any(|t| (t.check)("no-such-preset").is_err()));
         let ids: Vec<&str> = TABLES.iter().map(|t| t.id).collect();
-        assert_eq!(ids[..3], ["table1", "table2", "sawyer"]);
+        assert_eq!(ids, ["table1", "table2", "sawyer", "table3"]);
     }
 }

@@ -3,8 +3,9 @@
 //! Subcommands: `bench` (meta-training speed against the JAX reference), `sim` (render
 //! frames, measure the scripted experts), `data` (generate, inspect and view demo
 //! datasets), `train` / `eval` / `export` (meta-training runs and their held-out
-//! evaluation), `table1`, `table2` and `sawyer` (Tables 1 and 2 and the Sawyer experiment of
-//! the paper, from data generation to the table), and `all` (every table with one preset).
+//! evaluation), `table1`, `table2`, `sawyer` and `table3` (Tables 1 and 2, the Sawyer
+//! experiment and Table 3 of the paper, from data generation to the table), and `all`
+//! (every table with one preset).
 
 mod all_cmd;
 mod backend;
@@ -50,6 +51,9 @@ enum Command {
     /// The Sawyer experiment: placing from human demos, meta-trained on kinesthetic robot
     /// demos, pose actions under the appendix's test protocol (data, training, evaluation).
     Sawyer(run_cmd::TableArgs),
+    /// Table 3: simulated 7-DoF pushing conditioned on a robot video, no domain shift (data,
+    /// training, evaluation).
+    Table3(run_cmd::TableArgs),
     /// Every table of the paper with one preset, one after another (OUT/<table>, OUT/all.md).
     All(all_cmd::AllArgs),
 }
@@ -73,6 +77,7 @@ fn main() {
         Command::Table1(args) => run_cmd::run_table::<table1::Table1Experiment>(args),
         Command::Table2(args) => run_cmd::run_table::<table2::Table2Experiment>(args),
         Command::Sawyer(args) => run_cmd::run_table::<sawyer::SawyerExperiment>(args),
+        Command::Table3(args) => run_cmd::run_table::<table3::Table3Experiment>(args),
         Command::All(args) => all_cmd::run_all(args),
     };
     if let Err(e) = result {

@@ -1,4 +1,4 @@
-//! `paper_repro train`, `eval`, `export`, `table1`, `table2` and `sawyer`: meta-training runs, their
+//! `paper_repro train`, `eval`, `export` and the tables (`table1`, `table2`, `sawyer`, `table3`): meta-training runs, their
 //! evaluation on held-out objects, and the paper's tables (one code path for every
 //! experiment crate, generic over `daml_runner::Experiment`).
 
@@ -396,7 +396,7 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `paper_repro table1`, `table2` or `sawyer` (experiment `E`) on the chosen backend.
+/// Runs a table command (`table1`, `table2`, `sawyer`, `table3`: experiment `E`) on the chosen backend.
 pub fn run_table<E: Experiment>(a: TableArgs) -> anyhow::Result<()> {
     table_markdown::<E>(a).map(|_| ())
 }

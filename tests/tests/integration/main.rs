@@ -12,5 +12,6 @@ mod rollout_validation;
 mod sawyer_smoke;
 mod table1_smoke;
 mod table2_smoke;
+mod table3_smoke;
 mod user_learner_table1;
 mod user_loss_table1;
