@@ -11,7 +11,7 @@ use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
     builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, train,
-    Condition, CpuBackend, EvalConfig, TrainConfig,
+    Condition, CpuBackend, EvalBackground, EvalConfig, TrainConfig,
 };
 use daml_runner::{Experiment, ExperimentConfig, RunOptions};
 use table1::Table1Config;
@@ -115,6 +115,18 @@ pub struct EvalArgs {
     /// Control steps per episode (default: the scene's, the length of its demos).
     #[arg(long)]
     episode_steps: Option<usize>,
+    /// Domain of the conditioning demo: human-same-view (Table 1), human-other-room (Table
+    /// 2), robot (Table 3: a robot demo, whose actions only a learner with the bc loss reads).
+    #[arg(long, default_value = "human-same-view")]
+    domain: daml_data::Domain,
+    /// Background of the other room's demos (`--domain human-other-room`): split (the
+    /// simulator's rule for held-out tasks), seen, novel-1, novel-2 (Table 2's columns).
+    #[arg(long, default_value = "split", value_parser = parse_background)]
+    background: EvalBackground,
+    /// Draws of the held-out textures per held-out object (sim-push; Table 3's paper preset
+    /// uses 7 with `--max-tasks 74`).
+    #[arg(long, default_value_t = 1)]
+    texture_draws: u32,
     /// Output folder (default RUN/eval).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -124,6 +136,12 @@ pub struct EvalArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `--background`: the names of [`EvalBackground`] (as in a preset's `[eval] background`).
+fn parse_background(name: &str) -> Result<EvalBackground, String> {
+    serde_json::from_value(serde_json::Value::String(name.into()))
+        .map_err(|_| format!("unknown background '{name}' (split, seen, novel-1, novel-2)"))
 }
 
 /// Arguments of `paper_repro export`.
@@ -312,6 +330,9 @@ impl OnBackend for EvalArgs {
             seed: a.seed,
             controls: !a.no_controls,
             episode_steps: a.episode_steps,
+            domain: a.domain,
+            background: a.background,
+            texture_draws: a.texture_draws,
             ..Default::default()
         };
         let learners = builtin_learners::<B>();
