@@ -387,6 +387,12 @@ impl OnBackend for EvalArgs {
                 |t| format!("{}/{} choosing episodes ({:.0}%)", r.chosen_target, r.chosen, 100.0 * t)
             )
         );
+            if r.paired_with_adapted > 0 {
+                println!(
+                    "            the same object or container as the adapted policy in {}/{} paired episodes",
+                    r.same_choice_as_adapted, r.paired_with_adapted
+                );
+            }
         }
         Ok(())
     }

@@ -238,6 +238,16 @@ pub struct ConditionSummary {
     pub chosen_target: usize,
     /// `chosen_target / chosen` (`None` when no episode chose anything).
     pub chosen_target_rate: Option<f64>,
+    /// Episodes in which this condition and the adapted policy, from the same task, trial
+    /// and placements, both chose an object or container (0 for `adapted` itself).
+    #[serde(default)]
+    pub paired_with_adapted: usize,
+    /// Of those, the episodes in which both chose the same one. A policy that reads the
+    /// video changes its choice with the video: after the shuffled (mirrored) demo it
+    /// chooses the other object, so few are the same; a policy whose choice the video does
+    /// not touch chooses the same in all of them, whatever its success rate.
+    #[serde(default)]
+    pub same_choice_as_adapted: usize,
 }
 
 impl ConditionSummary {
@@ -845,7 +855,35 @@ impl ClosedLoop {
                 }
             }
         }
+        pair_with_adapted(&mut summaries, &episodes);
         Ok((summaries, episodes))
+    }
+}
+
+/// Fills in [`ConditionSummary::paired_with_adapted`] and
+/// [`ConditionSummary::same_choice_as_adapted`] of every condition but `adapted` from the
+/// episodes (paired by task and trial).
+fn pair_with_adapted(
+    summaries: &mut BTreeMap<Condition, ConditionSummary>,
+    episodes: &[EpisodeResult],
+) {
+    let adapted: BTreeMap<(&str, u32), usize> = episodes
+        .iter()
+        .filter(|e| e.condition == Condition::Adapted)
+        .filter_map(|e| Some(((e.task_id.as_str(), e.trial), e.chosen?)))
+        .collect();
+    for e in episodes
+        .iter()
+        .filter(|e| e.condition != Condition::Adapted)
+    {
+        let (Some(chosen), Some(&first)) = (e.chosen, adapted.get(&(e.task_id.as_str(), e.trial)))
+        else {
+            continue;
+        };
+        if let Some(summary) = summaries.get_mut(&e.condition) {
+            summary.paired_with_adapted += 1;
+            summary.same_choice_as_adapted += usize::from(chosen == first);
+        }
     }
 }
 
@@ -1215,6 +1253,50 @@ mod tests {
         let json = serde_json::to_string(&EvalConfig::default()).unwrap();
         assert!(!json.contains("texture_draws"), "{json}");
         assert!(!json.contains("\"robot\""), "{json}");
+    }
+
+    #[test]
+    fn controls_count_the_paired_episodes_that_chose_as_the_adapted_policy() {
+        let episode = |condition, task: &str, trial, chosen| EpisodeResult {
+            task_id: task.into(),
+            condition,
+            trial,
+            seed: 0,
+            demonstrator: String::new(),
+            target_index: TARGET_INDEX,
+            chosen,
+            chosen_id: None,
+            outcome: String::new(),
+            reason: String::new(),
+            steps: 0,
+            gif: None,
+        };
+        use Condition::{Adapted, Shuffled, Unadapted};
+        let episodes = vec![
+            episode(Adapted, "a", 0, Some(0)),
+            episode(Adapted, "a", 1, Some(1)),
+            episode(Adapted, "b", 0, None),
+            episode(Shuffled, "a", 0, Some(1)),
+            episode(Shuffled, "a", 1, Some(1)),
+            episode(Shuffled, "b", 0, Some(0)),
+            episode(Unadapted, "a", 0, None),
+            episode(Unadapted, "a", 1, Some(1)),
+        ];
+        let mut summaries: BTreeMap<Condition, ConditionSummary> = [Adapted, Shuffled, Unadapted]
+            .into_iter()
+            .map(|c| (c, ConditionSummary::default()))
+            .collect();
+        pair_with_adapted(&mut summaries, &episodes);
+        // Trial a/0 differs, a/1 is the same, b/0 has no adapted choice to compare.
+        assert_eq!(summaries[&Shuffled].paired_with_adapted, 2);
+        assert_eq!(summaries[&Shuffled].same_choice_as_adapted, 1);
+        assert_eq!(summaries[&Unadapted].paired_with_adapted, 1);
+        assert_eq!(summaries[&Unadapted].same_choice_as_adapted, 1);
+        assert_eq!(summaries[&Adapted].paired_with_adapted, 0);
+        // Summaries written before the fields existed still parse.
+        let old = r#"{"counts":{"episodes":0,"success":0,"misidentified_task":0,"control_failure":0},"success_rate":0.0,"chosen":0,"chosen_target":0,"chosen_target_rate":null}"#;
+        let parsed: ConditionSummary = serde_json::from_str(old).unwrap();
+        assert_eq!(parsed.same_choice_as_adapted, 0);
     }
 
     #[test]

@@ -1142,12 +1142,21 @@ mod tests {
             chosen,
             chosen_target,
             chosen_target_rate: (chosen > 0).then(|| chosen_target as f64 / chosen as f64),
+            ..ConditionSummary::default()
+        };
+        let paired = |s: ConditionSummary, paired, same| ConditionSummary {
+            paired_with_adapted: paired,
+            same_choice_as_adapted: same,
+            ..s
         };
         let adapted = counts(24, 15, 3);
         let controls: BTreeMap<String, ConditionSummary> = [
             ("adapted", summary(adapted, 20, 17)),
-            ("unadapted", summary(counts(24, 10, 4), 16, 8)),
-            ("shuffled", summary(counts(24, 2, 18), 22, 3)),
+            (
+                "unadapted",
+                paired(summary(counts(24, 10, 4), 16, 8), 14, 9),
+            ),
+            ("shuffled", paired(summary(counts(24, 2, 18), 22, 3), 19, 2)),
             ("oracle", summary(counts(24, 18, 1), 0, 0)),
         ]
         .into_iter()
@@ -1173,6 +1182,10 @@ mod tests {
             md.contains(
                 "pushing / DAML, temporal loss: adapted 85%, unadapted 50%, shuffled 14%, oracle -"
             ),
+            "{md}"
+        );
+        assert!(
+            md.contains("pushing / DAML, temporal loss: unadapted 9/14, shuffled 2/19\n"),
             "{md}"
         );
         // The controls survive a round trip through the table's JSON.

@@ -205,7 +205,47 @@ impl<E: Experiment> Table<E> {
             s.push_str(&chosen.join("; "));
             s.push('\n');
         }
+        let same = self.same_choice_lines();
+        if !same.is_empty() {
+            s.push_str(
+                "\nThe same object or container as the adapted policy (of the paired episodes in which both chose one; a policy that follows the video changes its choice with it): ",
+            );
+            s.push_str(&same.join("; "));
+            s.push('\n');
+        }
         s
+    }
+
+    /// Per cell, how often each control chose what the adapted policy chose in the same
+    /// placements (cells evaluated before the count existed have none).
+    fn same_choice_lines(&self) -> Vec<String> {
+        self.cells
+            .iter()
+            .filter_map(|c| {
+                let counts: Vec<String> = Condition::ALL
+                    .iter()
+                    .filter_map(|k| {
+                        let r = c.controls.get(k.name())?;
+                        (r.paired_with_adapted > 0).then(|| {
+                            format!(
+                                "{} {}/{}",
+                                k.name(),
+                                r.same_choice_as_adapted,
+                                r.paired_with_adapted
+                            )
+                        })
+                    })
+                    .collect();
+                (!counts.is_empty()).then(|| {
+                    format!(
+                        "{} / {}: {}",
+                        self.column_label(c.column_key()),
+                        c.label,
+                        counts.join(", ")
+                    )
+                })
+            })
+            .collect()
     }
 }
 
