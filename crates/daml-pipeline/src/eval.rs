@@ -1057,10 +1057,10 @@ mod tests {
     use super::*;
     use daml_sim::ObjectSet;
 
-    #[test]
-    fn the_chosen_background_reaches_the_recorded_demo() {
-        let source = SimSource::new(SimSourceConfig {
-            scene: SceneKind::Pushing,
+    /// The simulator source of `scene` rendering 16x16 frames.
+    fn small_source(scene: SceneKind) -> SimSource {
+        SimSource::new(SimSourceConfig {
+            scene,
             sim: SimConfig {
                 resolution: Resolution {
                     width: 16,
@@ -1070,7 +1070,12 @@ mod tests {
             },
             ..Default::default()
         })
-        .unwrap();
+        .unwrap()
+    }
+
+    #[test]
+    fn the_chosen_background_reaches_the_recorded_demo() {
+        let source = small_source(SceneKind::Pushing);
         let task = source.task_specs(Split::Test).unwrap().remove(0);
         let seed = 7;
         let background = |b: EvalBackground| {
@@ -1152,18 +1157,7 @@ mod tests {
 
     #[test]
     fn a_robot_domain_conditions_every_condition_on_a_robot_demo() {
-        let source = SimSource::new(SimSourceConfig {
-            scene: SceneKind::SimPush,
-            sim: SimConfig {
-                resolution: Resolution {
-                    width: 16,
-                    height: 16,
-                },
-                ..SimConfig::default()
-            },
-            ..Default::default()
-        })
-        .unwrap();
+        let source = small_source(SceneKind::SimPush);
         let task = source.task_specs(Split::Test).unwrap().remove(0);
         let trials = Trials {
             conditions: &Condition::ALL,

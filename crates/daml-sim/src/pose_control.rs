@@ -226,13 +226,7 @@ impl PoseFollower {
                         && !self.reached(&current, &goal) =>
                 {
                     self.steps_in_stage += 1;
-                    return Ok(self.twist_action(twist_toward(
-                        &current,
-                        &goal,
-                        self.dt,
-                        self.max_linear,
-                        self.max_angular,
-                    )));
+                    return Ok(self.step_toward(&current, &goal));
                 }
                 _ => self.next_stage(PoseStage::Follow),
             }
@@ -242,13 +236,7 @@ impl PoseFollower {
             if !opens && self.steps_in_stage < self.protocol.follow_steps {
                 self.steps_in_stage += 1;
                 let goal = pose_from_gripper_points(&action.command, &self.offsets)?;
-                return Ok(self.twist_action(twist_toward(
-                    &current,
-                    &goal,
-                    self.dt,
-                    self.max_linear,
-                    self.max_angular,
-                )));
+                return Ok(self.step_toward(&current, &goal));
             }
             self.next_stage(PoseStage::Release);
         }
@@ -267,6 +255,18 @@ impl PoseFollower {
     fn reached(&self, current: &Pose, goal: &Pose) -> bool {
         norm(sub(goal.translation, current.translation)) < self.protocol.reach_tolerance
             && norm(current.rotation_error_to(goal)) < self.protocol.reach_angle_tolerance
+    }
+
+    /// The action that moves the tool from `current` toward `goal` in one step, the
+    /// gripper closed on the item.
+    fn step_toward(&self, current: &Pose, goal: &Pose) -> Action {
+        self.twist_action(twist_toward(
+            current,
+            goal,
+            self.dt,
+            self.max_linear,
+            self.max_angular,
+        ))
     }
 
     /// A twist with the gripper closed on the item.

@@ -23,23 +23,9 @@ use daml_learners::{builtin_learners, LearnerSpec};
 use daml_losses::builtin_losses;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use support::goal::{batch, held_out, SIZE};
+use support::goal::{batch, held_out, shapes, SIZE};
 
 type B = NdArray<f32>;
-
-fn shapes() -> DataShapes {
-    DataShapes {
-        scene: "synthetic".into(),
-        image_height: SIZE,
-        image_width: SIZE,
-        depth: false,
-        state_dim: 2,
-        action_dim: 2,
-        gripper: false,
-        final_pose_dim: 0,
-        contact_pose: false,
-    }
-}
 
 fn tiny_policy() -> serde_json::Value {
     serde_json::json!({

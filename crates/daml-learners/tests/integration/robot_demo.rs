@@ -6,26 +6,12 @@
 use crate::support;
 
 use burn_ndarray::NdArray;
-use daml_core::{DataShapes, MetaLearner, RobotDemo};
+use daml_core::{MetaLearner, RobotDemo};
 use daml_learners::{builtin_learners, LearnerSpec};
 use daml_losses::builtin_losses;
-use support::goal::{held_out, SIZE};
+use support::goal::{held_out, shapes};
 
 type B = NdArray<f32>;
-
-fn shapes() -> DataShapes {
-    DataShapes {
-        scene: "synthetic".into(),
-        image_height: SIZE,
-        image_width: SIZE,
-        depth: false,
-        state_dim: 2,
-        action_dim: 2,
-        gripper: false,
-        final_pose_dim: 0,
-        contact_pose: false,
-    }
-}
 
 fn build(name: &str, options: serde_json::Value) -> Box<dyn MetaLearner> {
     let learners = builtin_learners::<B>();

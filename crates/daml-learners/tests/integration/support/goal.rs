@@ -3,7 +3,7 @@
 //! frames are blank and its actions point from the robot state to the goal. Only the human
 //! video can tell a policy where to go.
 
-use daml_core::{Frames, MetaBatch, TaskDemos};
+use daml_core::{DataShapes, Frames, MetaBatch, TaskDemos};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -58,4 +58,19 @@ pub fn batch(rng: &mut ChaCha8Rng, n: usize) -> MetaBatch {
 /// The held-out tasks of seed `seed`.
 pub fn held_out(seed: u64, n: usize) -> MetaBatch {
     batch(&mut ChaCha8Rng::seed_from_u64(seed), n)
+}
+
+/// The data shapes of these tasks, for a learner fitted to them.
+pub fn shapes() -> DataShapes {
+    DataShapes {
+        scene: "synthetic".into(),
+        image_height: SIZE,
+        image_width: SIZE,
+        depth: false,
+        state_dim: 2,
+        action_dim: 2,
+        gripper: false,
+        final_pose_dim: 0,
+        contact_pose: false,
+    }
 }
