@@ -4,6 +4,9 @@
 //!   1-D temporal convolutions whose output is reduced to its L2 norm (the paper's loss).
 //! * `linear` ([`LinearLoss`]): one linear layer per time step on `[f_t, h_t]`, the L2
 //!   norm of its output averaged over time (the paper's linear-loss ablation).
+//! * `channel-temporal` ([`ChannelTemporalLoss`]): the temporal loss with its feature
+//!   head shared across the feature channels (not in the paper; issue 9's placing
+//!   experiment).
 //! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
 //!   actions (MIL with robot demos).
 //!
@@ -12,6 +15,7 @@
 //! `a_user_loss_registers_in_one_line`).
 
 mod bc;
+mod channel_temporal;
 mod linear;
 mod temporal;
 
@@ -20,6 +24,7 @@ use burn_tensor::backend::Backend;
 use daml_core::{AdaptationLoss, Registry};
 
 pub use bc::BehaviourCloningLoss;
+pub use channel_temporal::{ChannelTemporalLoss, ChannelTemporalLossConfig};
 pub use linear::{LinearLoss, LinearLossConfig};
 pub use temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
 
@@ -108,6 +113,13 @@ pub fn builtin_losses<B: Backend>() -> Registry<LossConstructor<B>> {
     })
     .and_then(|r| {
         r.register(
+            "channel-temporal",
+            "temporal loss whose feature head is shared across channels (not in the paper)",
+            channel_temporal::build::<B>,
+        )
+    })
+    .and_then(|r| {
+        r.register(
             "bc",
             "behavioural cloning on an inner demo with actions (MIL)",
             bc::build::<B>,
@@ -185,7 +197,13 @@ mod tests {
             .unwrap();
         assert_eq!(
             registry.names(),
-            ["temporal", "linear", "bc", "weighted-square"]
+            [
+                "temporal",
+                "linear",
+                "channel-temporal",
+                "bc",
+                "weighted-square"
+            ]
         );
         let loss = (registry.get("weighted-square").unwrap())(&LossSpec {
             feature_dim: 4,

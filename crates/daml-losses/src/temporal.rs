@@ -165,6 +165,13 @@ impl TemporalLoss {
     }
 }
 
+impl TemporalLoss {
+    /// Its parameter specs, for a loss that embeds it (`channel-temporal`).
+    pub(crate) fn specs(&self) -> &[ParamSpec] {
+        &self.specs
+    }
+}
+
 pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
     Ok(Box::new(TemporalLoss::new(
         spec.parse("temporal")?,

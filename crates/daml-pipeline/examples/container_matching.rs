@@ -1,0 +1,456 @@
+//! Can the cpu preset's conv stack tell, from one frame of the human video, which container
+//! of the robot's scene is the target? A supervised probe on a placing dataset, without
+//! meta-learning.
+//!
+//! DAML has to do this matching through one gradient step: the human video's containers
+//! stand in other slots than the robot's, so the video names the target only by its looks
+//! (the container the item ends in), and the robot has to find those looks in its own
+//! scene. This probe trains a plain feed-forward network on the same decision, with direct
+//! supervision: the feature points of the human demo's last frame (the item in the target
+//! container) and of the robot demo's first frame go through a small MLP to the slot (left,
+//! middle, right, from the robot demo's final gripper position) of the target container in
+//! the robot's scene. Chance is 33 %.
+//!
+//! If this probe learns the matching on the validation objects, the representation (the
+//! conv stack and its soft-argmax feature points at 64x64) carries what identification
+//! needs, and placing's failure is in what the inner step makes of it. If it does not, the
+//! representation or the data is the bottleneck, whatever the learner.
+//!
+//! It reports, every `every` iterations, the validation accuracy with the task's own human
+//! demo, with a *shuffled* one (the human demo of another validation task: a network that
+//! reads the video falls to chance or below), and on training tasks.
+//!
+//! ```text
+//! cargo run --release -p daml-pipeline --example container_matching -- DATA_DIR \
+//!     [iterations=3000] [every=250] [batch=32] [lr=0.001] [seed=0] [filters=16] \
+//!     [strides=2,2,1] [human=last|none] [hidden=100] [hue=0] [head=mlp|shared] [train_tasks=N]
+//! ```
+//!
+//! `hue=H` rotates the hue of both frames of a training pair by one draw from [-H, H] turns
+//! (the sampler's shared colour augmentation, `[train.sampler] augmentation`): the same
+//! task with containers of new colours, so a network cannot memorise which colour of the
+//! training objects names which target.
+//!
+//! `head=shared` replaces the MLP on all feature points with one rule applied to every
+//! channel (see [`Matcher`]).
+//!
+//! `train_tasks=N` keeps the first N training tasks (a multiple of 3 keeps whole
+//! role-rotation groups): how validation accuracy grows with the number of training objects.
+//!
+//! `human=none` feeds a blank human frame: the robot's scene alone (with role-rotation
+//! training tasks, every training scene is shown with each container as the target, so it
+//! cannot be better than chance there).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use burn::module::{AutodiffModule, Module, Param};
+use burn::nn::loss::CrossEntropyLossConfig;
+use burn::nn::{Linear, LinearConfig};
+use burn::optim::{AdamConfig, GradientsParams, Optimizer};
+use burn::tensor::backend::Backend;
+use burn::tensor::{activation, ElementConversion, Int, Tensor, TensorData};
+use burn_autodiff::Autodiff;
+use daml_core::Frames;
+use daml_data::augment::shift_hsv;
+use daml_data::{Dataset, DatasetOptions, Demo, Split};
+use daml_learners::baselines::encoder::Encoder;
+use daml_nn::{ConvLayerConfig, PatchBackend, PolicyConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+type Inner = burn_ndarray::NdArray<f32>;
+type Train = Autodiff<Inner>;
+
+/// Probe settings, from `key=value` arguments.
+struct Settings {
+    data: PathBuf,
+    iterations: usize,
+    every: usize,
+    batch: usize,
+    lr: f64,
+    seed: u64,
+    filters: usize,
+    strides: Vec<usize>,
+    human: bool,
+    hidden: usize,
+    hue: f32,
+    shared: bool,
+    train_tasks: Option<usize>,
+}
+
+fn settings() -> Result<Settings> {
+    let mut args = std::env::args().skip(1);
+    let data = PathBuf::from(
+        args.next()
+            .context("usage: container_matching DATA_DIR [key=value ...]")?,
+    );
+    let mut s = Settings {
+        data,
+        iterations: 3000,
+        every: 250,
+        batch: 32,
+        lr: 1e-3,
+        seed: 0,
+        filters: 16,
+        strides: vec![2, 2, 1],
+        human: true,
+        hidden: 100,
+        hue: 0.0,
+        shared: false,
+        train_tasks: None,
+    };
+    for arg in args {
+        let (k, v) = arg
+            .split_once('=')
+            .with_context(|| format!("argument '{arg}' is not key=value"))?;
+        let bad = || format!("bad value '{v}' for {k}");
+        match k {
+            "iterations" => s.iterations = v.parse().with_context(bad)?,
+            "every" => s.every = v.parse().with_context(bad)?,
+            "batch" => s.batch = v.parse().with_context(bad)?,
+            "lr" => s.lr = v.parse().with_context(bad)?,
+            "seed" => s.seed = v.parse().with_context(bad)?,
+            "filters" => s.filters = v.parse().with_context(bad)?,
+            "hidden" => s.hidden = v.parse().with_context(bad)?,
+            "hue" => s.hue = v.parse().with_context(bad)?,
+            "train_tasks" => s.train_tasks = Some(v.parse().with_context(bad)?),
+            "head" => {
+                s.shared = match v {
+                    "mlp" => false,
+                    "shared" => true,
+                    _ => bail!("head must be mlp or shared, not '{v}'"),
+                }
+            }
+            "strides" => {
+                s.strides = v
+                    .split(',')
+                    .map(str::parse)
+                    .collect::<Result<_, _>>()
+                    .with_context(bad)?
+            }
+            "human" => {
+                s.human = match v {
+                    "last" => true,
+                    "none" => false,
+                    _ => bail!("human must be last or none, not '{v}'"),
+                }
+            }
+            _ => bail!("unknown key '{k}'"),
+        }
+    }
+    Ok(s)
+}
+
+/// One frame `[3, H, W]` of a demo.
+fn frame(demo: &Demo, index: usize) -> Vec<f32> {
+    let f = demo.frames();
+    let n = f.channels * f.height * f.width;
+    f.data[index * n..(index + 1) * n].to_vec()
+}
+
+/// The target's slot in the robot's scene (0, 1, 2 from -y to +y: the containers stand
+/// 20 cm apart along y), from the mean y of the demo's final gripper points.
+fn slot(demo: &Demo) -> Result<usize> {
+    let Demo::Robot(r) = demo else {
+        bail!("not a robot demo")
+    };
+    let p = &r.final_pose;
+    if p.len() != 9 {
+        bail!("final pose has {} values, not 9", p.len());
+    }
+    let y = (p[1] + p[4] + p[7]) / 3.0;
+    Ok(if y < -0.1 {
+        0
+    } else if y > 0.1 {
+        2
+    } else {
+        1
+    })
+}
+
+/// A frame `[3, H, W]` with its hue rotated by `dh` turns (a copy; unchanged at 0).
+fn recolour(frame: &[f32], [c, h, w]: [usize; 3], dh: f32) -> Vec<f32> {
+    if dh == 0.0 {
+        return frame.to_vec();
+    }
+    let mut f = Frames::new(1, c, h, w, frame.to_vec()).expect("a frame of the dataset's shape");
+    shift_hsv(&mut f, [dh, 0.0, 0.0]);
+    f.data
+}
+
+/// The demos of one task the probe needs.
+struct TaskFrames {
+    /// Robot demos' first frames and their target slots.
+    robot: Vec<(Vec<f32>, usize)>,
+    /// Human demos' last frames.
+    human: Vec<Vec<f32>>,
+}
+
+fn load(dataset: &Dataset, split: Split) -> Result<Vec<TaskFrames>> {
+    let mut tasks = Vec::new();
+    for t in dataset.tasks_in(split) {
+        let mut robot = Vec::new();
+        for &i in &t.robot {
+            let d = dataset.demo(i)?.to_demo();
+            robot.push((frame(&d, 0), slot(&d)?));
+        }
+        let mut human = Vec::new();
+        for &(_, i) in &t.human {
+            let d = dataset.demo(i)?.to_demo();
+            human.push(frame(&d, d.len() - 1));
+        }
+        if !robot.is_empty() && !human.is_empty() {
+            tasks.push(TaskFrames { robot, human });
+        }
+    }
+    Ok(tasks)
+}
+
+/// Encoder, then one of two heads to three slot logits:
+/// * `mlp`: an MLP on both frames' feature points (each channel with weights of its own);
+/// * `shared`: the same small MLP on each channel `c` (its points in both frames and its
+///   human point's offset from a learned reference point `sum_d softmax(v)_d f_d` of the
+///   human frame) gives a score; the softmax of the scores over channels weighs the
+///   channels' robot points into one predicted point, and a linear map of that point gives
+///   the slot logits. This is the feature gate's way of choosing: a channel chosen by how
+///   its own trajectory relates to the others', with one rule for every channel.
+#[derive(Module, Debug)]
+struct Matcher<B: PatchBackend> {
+    encoder: Encoder<B>,
+    /// `mlp` head: hidden layers, then `out`; `shared` head: the per-channel MLP.
+    hidden: Vec<Linear<B>>,
+    out: Linear<B>,
+    /// `shared` head: the reference logits `[C]`.
+    reference: Option<Param<Tensor<B, 1>>>,
+}
+
+/// Inputs of the shared head per channel: the human point, the robot point, the human
+/// point's offset from the reference.
+const SHARED_INPUTS: usize = 6;
+
+impl<B: PatchBackend> Matcher<B> {
+    fn new(policy: &PolicyConfig, hidden: usize, shared: bool, device: &B::Device) -> Self {
+        let f = policy.feature_dim();
+        let (input, out) = if shared {
+            (SHARED_INPUTS, (1, 3))
+        } else {
+            (2 * f, (hidden, 3))
+        };
+        Matcher {
+            encoder: Encoder::new(policy, device),
+            hidden: vec![
+                LinearConfig::new(input, hidden).init(device),
+                LinearConfig::new(hidden, if shared { 1 } else { hidden }).init(device),
+            ],
+            out: LinearConfig::new(if shared { 2 } else { out.0 }, out.1).init(device),
+            reference: shared.then(|| Param::from_tensor(Tensor::zeros([f / 2], device))),
+        }
+    }
+
+    /// Slot logits `[N, 3]` from human and robot frames `[N, 3, H, W]` each.
+    fn forward(&self, human: Tensor<B, 4>, robot: Tensor<B, 4>) -> Tensor<B, 2> {
+        let [n, c, h, w] = human.dims();
+        let both = Tensor::cat(vec![human, robot], 0).reshape([2 * n, 1, c, h, w]);
+        let points = self.encoder.forward(both, None); // [2N, 1, F]
+        let f = points.dims()[2];
+        let points = points.reshape([2 * n, f]);
+        let human = points.clone().narrow(0, 0, n);
+        let robot = points.narrow(0, n, n);
+        match &self.reference {
+            None => {
+                let mut z = Tensor::cat(vec![human, robot], 1);
+                for layer in &self.hidden {
+                    z = activation::relu(layer.forward(z));
+                }
+                self.out.forward(z)
+            }
+            Some(v) => {
+                let k = f / 2;
+                // [N, 2C] laid out (x_1..x_C, y_1..y_C) -> [N, C, 2]
+                let per_channel = |p: Tensor<B, 2>| p.reshape([n, 2, k]).swap_dims(1, 2);
+                let (hp, rp) = (per_channel(human), per_channel(robot));
+                let weights = activation::softmax(v.val().reshape([1, k]), 1).reshape([1, k, 1]);
+                let reference = (hp.clone() * weights).sum_dim(1); // [N, 1, 2]
+                let offsets = hp.clone() - reference;
+                let mut z = Tensor::cat(vec![hp, rp.clone(), offsets], 2); // [N, C, 6]
+                for (i, layer) in self.hidden.iter().enumerate() {
+                    z = layer.forward(z);
+                    if i + 1 < self.hidden.len() {
+                        z = activation::relu(z);
+                    }
+                }
+                let attention = activation::softmax(z, 1); // [N, C, 1]
+                let point = (rp * attention).sum_dim(1).reshape([n, 2]);
+                self.out.forward(point)
+            }
+        }
+    }
+}
+
+/// A batch of (human frame, robot frame, slot) as tensors.
+fn tensors<B: Backend>(
+    pairs: &[(&[f32], &[f32], usize)],
+    shape: [usize; 3],
+    device: &B::Device,
+) -> (Tensor<B, 4>, Tensor<B, 4>, Tensor<B, 1, Int>) {
+    let n = pairs.len();
+    let [c, h, w] = shape;
+    let human: Vec<f32> = pairs.iter().flat_map(|p| p.0.iter().copied()).collect();
+    let robot: Vec<f32> = pairs.iter().flat_map(|p| p.1.iter().copied()).collect();
+    let slots: Vec<i64> = pairs.iter().map(|p| p.2 as i64).collect();
+    (
+        Tensor::from_data(TensorData::new(human, [n, c, h, w]), device),
+        Tensor::from_data(TensorData::new(robot, [n, c, h, w]), device),
+        Tensor::from_data(TensorData::new(slots, [n]), device),
+    )
+}
+
+/// Every (robot demo, human demo) pair of each task, the human demo taken from task
+/// `(i + shift) % n` (shift 0: the task's own).
+fn all_pairs(tasks: &[TaskFrames], shift: usize) -> Vec<(&[f32], &[f32], usize)> {
+    let n = tasks.len();
+    let mut pairs = Vec::new();
+    for (i, t) in tasks.iter().enumerate() {
+        let other = &tasks[(i + shift) % n];
+        for (r, slot) in &t.robot {
+            for h in &other.human {
+                pairs.push((h.as_slice(), r.as_slice(), *slot));
+            }
+        }
+    }
+    pairs
+}
+
+/// Share of pairs whose predicted slot is the robot's target slot.
+fn accuracy(
+    model: &Matcher<Inner>,
+    pairs: &[(&[f32], &[f32], usize)],
+    shape: [usize; 3],
+    blank: &[f32],
+    human: bool,
+) -> f64 {
+    let device = Default::default();
+    let mut right = 0usize;
+    for chunk in pairs.chunks(64) {
+        let chunk: Vec<_> = chunk
+            .iter()
+            .map(|&(h, r, s)| (if human { h } else { blank }, r, s))
+            .collect();
+        let (h, r, slots) = tensors::<Inner>(&chunk, shape, &device);
+        let pred = model.forward(h, r).argmax(1).reshape([chunk.len()]);
+        let pred: Vec<i64> = pred.into_data().to_vec().expect("int predictions");
+        let truth: Vec<i64> = slots.into_data().to_vec().expect("int slots");
+        right += pred.iter().zip(&truth).filter(|(a, b)| a == b).count();
+    }
+    right as f64 / pairs.len().max(1) as f64
+}
+
+fn main() -> Result<()> {
+    let s = settings()?;
+    let dataset = Dataset::open(&s.data, &DatasetOptions::default())
+        .with_context(|| format!("opening dataset {}", s.data.display()))?;
+    if dataset.manifest().scene != "placing" {
+        bail!(
+            "{}: a {} dataset; the probe needs placing",
+            s.data.display(),
+            dataset.manifest().scene
+        );
+    }
+    let mut train = load(&dataset, Split::Train)?;
+    if let Some(n) = s.train_tasks {
+        train.truncate(n);
+    }
+    let val = load(&dataset, Split::Validation)?;
+    if train.is_empty() || val.len() < 2 {
+        bail!("{}: too few training or validation tasks", s.data.display());
+    }
+    let d = dataset.demo(0)?;
+    let shape = {
+        let demo = d.to_demo();
+        let f = demo.frames();
+        [f.channels, f.height, f.width]
+    };
+    let mut counts = [0usize; 3];
+    for t in &train {
+        for (_, slot) in &t.robot {
+            counts[*slot] += 1;
+        }
+    }
+    println!(
+        "{}: {} training tasks, {} validation tasks; training target slots {:?}",
+        s.data.display(),
+        train.len(),
+        val.len(),
+        counts
+    );
+
+    let policy = PolicyConfig {
+        conv: s
+            .strides
+            .iter()
+            .map(|&stride| ConvLayerConfig {
+                filters: s.filters,
+                kernel: 3,
+                stride,
+            })
+            .collect(),
+        soft_argmax_scale: Some(4.0),
+        ..PolicyConfig::default()
+    };
+    policy.validate()?;
+    let device = Default::default();
+    Train::seed(&device, s.seed);
+    let mut model = Matcher::<Train>::new(&policy, s.hidden, s.shared, &device);
+    let mut optim = AdamConfig::new().init();
+    let loss_fn = CrossEntropyLossConfig::new().init(&device);
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let blank = vec![0.0f32; shape.iter().product()];
+
+    let val_own = all_pairs(&val, 0);
+    let val_shuffled = all_pairs(&val, 1);
+    let train_probe: Vec<_> = all_pairs(&train, 0)
+        .into_iter()
+        .step_by(7)
+        .take(600)
+        .collect();
+    let started = Instant::now();
+    let mut running = 0.0f64;
+    for it in 1..=s.iterations {
+        let owned: Vec<(Vec<f32>, Vec<f32>, usize)> = (0..s.batch)
+            .map(|_| {
+                let t = &train[rng.random_range(0..train.len())];
+                let (r, slot) = &t.robot[rng.random_range(0..t.robot.len())];
+                let h = &t.human[rng.random_range(0..t.human.len())];
+                let h = if s.human { h } else { &blank };
+                let dh = if s.hue > 0.0 {
+                    rng.random_range(-s.hue..=s.hue)
+                } else {
+                    0.0
+                };
+                (recolour(h, shape, dh), recolour(r, shape, dh), *slot)
+            })
+            .collect();
+        let batch: Vec<(&[f32], &[f32], usize)> = owned
+            .iter()
+            .map(|(h, r, slot)| (h.as_slice(), r.as_slice(), *slot))
+            .collect();
+        let (h, r, slots) = tensors::<Train>(&batch, shape, &device);
+        let loss = loss_fn.forward(model.forward(h, r), slots);
+        running = 0.98 * running + 0.02 * loss.clone().into_scalar().elem::<f64>();
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(s.lr, model, grads);
+        if it % s.every == 0 || it == s.iterations {
+            let m = model.valid();
+            println!(
+                "it {it:>6}  loss {running:.3}  validation: own demo {:.1} %, shuffled demo {:.1} %  training tasks {:.1} %  ({:.0} s)",
+                100.0 * accuracy(&m, &val_own, shape, &blank, s.human),
+                100.0 * accuracy(&m, &val_shuffled, shape, &blank, s.human),
+                100.0 * accuracy(&m, &train_probe, shape, &blank, s.human),
+                started.elapsed().as_secs_f64()
+            );
+        }
+    }
+    Ok(())
+}
