@@ -21,9 +21,9 @@
 
 use burn_tensor::{activation, backend::Backend, Tensor};
 use daml_core::{AdaptationLoss, Init, LossInput, ParamSet, ParamSpec};
-use daml_nn::ops::temporal_conv;
 use serde::{Deserialize, Serialize};
 
+use crate::conv_stack::{check_layers, push_layer_specs, run_layers, LayerParams};
 use crate::temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
 use crate::{l2_norm_per_task, LossError, LossSpec, NestedLoss};
 
@@ -66,7 +66,7 @@ pub struct ChannelTemporalLoss {
     /// Index of the context projection `[H, context_dim]`.
     context: Option<usize>,
     /// The per-channel layers' (weight, bias) indices.
-    layers: Vec<(usize, Option<usize>)>,
+    layers: Vec<LayerParams>,
 }
 
 /// Inputs per channel and time step besides the context: the point and its offset from the
@@ -86,16 +86,7 @@ impl ChannelTemporalLoss {
                 reason: reason.into(),
             })
         };
-        if config.layers.is_empty() {
-            return bad("layers: at least one layer is needed");
-        }
-        if config
-            .layers
-            .iter()
-            .any(|l| l.filters == 0 || l.kernel == 0)
-        {
-            return bad("layers: filters and kernel must be positive");
-        }
+        check_layers("channel-temporal", &config.layers)?;
         if feature_dim == 0 || !feature_dim.is_multiple_of(2) {
             return bad("the policy's feature points must be (x, y) per channel");
         }
@@ -137,31 +128,13 @@ impl ChannelTemporalLoss {
             ));
             specs.len() - 1
         });
-        let mut layers = Vec::new();
-        let mut c_in = POINT_INPUTS + config.context_dim;
-        for (i, l) in config.layers.iter().enumerate() {
-            let fan_in = (l.kernel * c_in) as f32;
-            specs.push(ParamSpec::new(
-                format!("channel.{i}.weight"),
-                &[l.kernel, c_in, l.filters],
-                false,
-                Init::Normal {
-                    std: (2.0 / fan_in).sqrt(),
-                },
-            ));
-            let w = specs.len() - 1;
-            let b = config.bias.then(|| {
-                specs.push(ParamSpec::new(
-                    format!("channel.{i}.bias"),
-                    &[l.filters],
-                    false,
-                    Init::Zeros,
-                ));
-                specs.len() - 1
-            });
-            layers.push((w, b));
-            c_in = l.filters;
-        }
+        let layers = push_layer_specs(
+            &mut specs,
+            "channel",
+            &config.layers,
+            POINT_INPUTS + config.context_dim,
+            config.bias,
+        );
         Ok(ChannelTemporalLoss {
             config,
             specs,
@@ -219,18 +192,12 @@ impl<B: Backend> AdaptationLoss<B> for ChannelTemporalLoss {
 
     fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
         let [n, t, _] = input.features.dims();
-        let mut x = self.channel_inputs(psi, input);
-        for (i, ((w, b), cfg)) in self.layers.iter().zip(&self.config.layers).enumerate() {
-            let spec = &psi.specs()[*w];
-            let weight = psi.tensors()[*w]
-                .clone()
-                .reshape([spec.shape[0] * spec.shape[1], spec.shape[2]]);
-            let bias = b.map(|b| psi.tensors()[b].clone().reshape([cfg.filters]));
-            x = temporal_conv(x, weight, bias, cfg.kernel);
-            if i + 1 < self.layers.len() {
-                x = activation::relu(x);
-            }
-        }
+        let x = run_layers(
+            psi,
+            &self.layers,
+            &self.config.layers,
+            self.channel_inputs(psi, input),
+        );
         let f = x.dims()[2];
         let per_channel = l2_norm_per_task(x.reshape([n, self.channels * t, f]));
         match &self.hidden {

@@ -16,6 +16,7 @@
 
 mod bc;
 mod channel_temporal;
+mod conv_stack;
 mod linear;
 mod temporal;
 

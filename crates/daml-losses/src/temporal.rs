@@ -1,11 +1,11 @@
 //! The learned temporal adaptation objective (paper, "Learned Temporal Adaptation
 //! Objectives" and "Learned Adaptation Objective Architecture").
 
-use burn_tensor::{activation, backend::Backend, Tensor};
-use daml_core::{AdaptationLoss, Init, LossInput, ParamSet, ParamSpec};
-use daml_nn::ops::temporal_conv;
+use burn_tensor::{backend::Backend, Tensor};
+use daml_core::{AdaptationLoss, LossInput, ParamSet, ParamSpec};
 use serde::{Deserialize, Serialize};
 
+use crate::conv_stack::{check_layers, push_layer_specs, run_layers, LayerParams};
 use crate::{l2_norm_per_task, LossError, LossSpec, NestedLoss};
 
 /// One temporal convolution layer.
@@ -75,9 +75,6 @@ pub struct TemporalLoss {
     heads: Vec<(Head, Vec<LayerParams>)>,
 }
 
-/// A temporal layer's (weight index, bias index) in psi.
-type LayerParams = (usize, Option<usize>);
-
 #[derive(Debug, Clone, Copy)]
 enum Head {
     Features,
@@ -97,16 +94,7 @@ impl TemporalLoss {
                 reason: reason.into(),
             })
         };
-        if config.layers.is_empty() {
-            return bad("layers: at least one layer is needed");
-        }
-        if config
-            .layers
-            .iter()
-            .any(|l| l.filters == 0 || l.kernel == 0)
-        {
-            return bad("layers: filters and kernel must be positive");
-        }
+        check_layers("temporal", &config.layers)?;
         if !config.on_features && !config.on_hidden {
             return bad("at least one of on_features and on_hidden must be true");
         }
@@ -130,31 +118,7 @@ impl TemporalLoss {
             if !on {
                 continue;
             }
-            let mut layers = Vec::new();
-            let mut c_in = dim;
-            for (i, l) in config.layers.iter().enumerate() {
-                let fan_in = (l.kernel * c_in) as f32;
-                specs.push(ParamSpec::new(
-                    format!("{name}.{i}.weight"),
-                    &[l.kernel, c_in, l.filters],
-                    false,
-                    Init::Normal {
-                        std: (2.0 / fan_in).sqrt(),
-                    },
-                ));
-                let w = specs.len() - 1;
-                let b = config.bias.then(|| {
-                    specs.push(ParamSpec::new(
-                        format!("{name}.{i}.bias"),
-                        &[l.filters],
-                        false,
-                        Init::Zeros,
-                    ));
-                    specs.len() - 1
-                });
-                layers.push((w, b));
-                c_in = l.filters;
-            }
+            let layers = push_layer_specs(&mut specs, name, &config.layers, dim, config.bias);
             heads.push((head, layers));
         }
         Ok(TemporalLoss {
@@ -217,17 +181,7 @@ impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
                 Head::Features => input.features.clone(),
                 Head::Hidden => input.hidden.clone(),
             };
-            for (i, ((w, b), cfg)) in layers.iter().zip(&self.config.layers).enumerate() {
-                let spec = &psi.specs()[*w];
-                let weight = psi.tensors()[*w]
-                    .clone()
-                    .reshape([spec.shape[0] * spec.shape[1], spec.shape[2]]);
-                let bias = b.map(|b| psi.tensors()[b].clone().reshape([cfg.filters]));
-                x = temporal_conv(x, weight, bias, cfg.kernel);
-                if i + 1 < layers.len() {
-                    x = activation::relu(x);
-                }
-            }
+            x = run_layers(psi, layers, &self.config.layers, x);
             let norm = l2_norm_per_task(x);
             total = Some(match total {
                 Some(t) => t + norm,
