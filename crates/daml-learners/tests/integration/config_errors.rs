@@ -59,7 +59,8 @@ fn unknown_loss_lists_the_registered_ones() {
         .expect("unknown loss must fail")
         .to_string();
     assert!(
-        err.contains("tempral") && err.contains("temporal, linear, bc"),
+        err.contains("tempral")
+            && err.contains(&daml_losses::builtin_losses::<B>().names().join(", ")),
         "{err}"
     );
     let cfg = DamlConfig {
