@@ -80,31 +80,29 @@ impl ChannelTemporalLoss {
         feature_dim: usize,
         hidden_dim: usize,
     ) -> Result<Self, LossError> {
-        let bad = |reason: &str| {
-            Err(LossError::Options {
-                loss: "channel-temporal".into(),
-                reason: reason.into(),
-            })
-        };
         check_layers("channel-temporal", &config.layers)?;
         if feature_dim == 0 || !feature_dim.is_multiple_of(2) {
-            return bad("the policy's feature points must be (x, y) per channel");
+            return Err(LossError::Options {
+                loss: "channel-temporal".into(),
+                reason: "the policy's feature points must be (x, y) per channel".into(),
+            });
         }
-        let hidden = if config.on_hidden {
-            Some(TemporalLoss::new(
-                TemporalLossConfig {
-                    layers: config.layers.clone(),
-                    on_features: false,
-                    on_hidden: true,
-                    bias: false,
-                    pairwise_distances: false,
-                },
-                feature_dim,
-                hidden_dim,
-            )?)
-        } else {
-            None
-        };
+        let hidden = config
+            .on_hidden
+            .then(|| {
+                TemporalLoss::new(
+                    TemporalLossConfig {
+                        layers: config.layers.clone(),
+                        on_features: false,
+                        on_hidden: true,
+                        bias: false,
+                        pairwise_distances: false,
+                    },
+                    feature_dim,
+                    hidden_dim,
+                )
+            })
+            .transpose()?;
         let mut specs: Vec<ParamSpec> = hidden
             .as_ref()
             .map(|h| h.specs().to_vec())

@@ -233,18 +233,19 @@ const SHARED_INPUTS: usize = 6;
 impl<B: PatchBackend> Matcher<B> {
     fn new(policy: &PolicyConfig, hidden: usize, shared: bool, device: &B::Device) -> Self {
         let f = policy.feature_dim();
-        let (input, out) = if shared {
-            (SHARED_INPUTS, (1, 3))
+        // shared: per channel, inputs -> hidden -> a score; the slot from the chosen 2-D point.
+        let (input, last, out_in) = if shared {
+            (SHARED_INPUTS, 1, 2)
         } else {
-            (2 * f, (hidden, 3))
+            (2 * f, hidden, hidden)
         };
         Matcher {
             encoder: Encoder::new(policy, device),
             hidden: vec![
                 LinearConfig::new(input, hidden).init(device),
-                LinearConfig::new(hidden, if shared { 1 } else { hidden }).init(device),
+                LinearConfig::new(hidden, last).init(device),
             ],
-            out: LinearConfig::new(if shared { 2 } else { out.0 }, out.1).init(device),
+            out: LinearConfig::new(out_in, 3).init(device),
             reference: shared.then(|| Param::from_tensor(Tensor::zeros([f / 2], device))),
         }
     }
@@ -338,11 +339,14 @@ fn accuracy(
             .iter()
             .map(|&(h, r, s)| (if human { h } else { blank }, r, s))
             .collect();
-        let (h, r, slots) = tensors::<Inner>(&chunk, shape, &device);
+        let (h, r, _) = tensors::<Inner>(&chunk, shape, &device);
         let pred = model.forward(h, r).argmax(1).reshape([chunk.len()]);
         let pred: Vec<i64> = pred.into_data().to_vec().expect("int predictions");
-        let truth: Vec<i64> = slots.into_data().to_vec().expect("int slots");
-        right += pred.iter().zip(&truth).filter(|(a, b)| a == b).count();
+        right += pred
+            .iter()
+            .zip(&chunk)
+            .filter(|(p, c)| **p == c.2 as i64)
+            .count();
     }
     right as f64 / pairs.len().max(1) as f64
 }
@@ -366,11 +370,9 @@ fn main() -> Result<()> {
     if train.is_empty() || val.len() < 2 {
         bail!("{}: too few training or validation tasks", s.data.display());
     }
-    let d = dataset.demo(0)?;
     let shape = {
-        let demo = d.to_demo();
-        let f = demo.frames();
-        [f.channels, f.height, f.width]
+        let d = &dataset.manifest().demos[0];
+        [3, d.height, d.width]
     };
     let mut counts = [0usize; 3];
     for t in &train {
