@@ -87,6 +87,7 @@ impl<B: Backend> Policy<B> for DummyPolicy {
             action: ActionDistribution::Regression { mean },
             gripper_logit: None,
             poses: Vec::new(),
+            attended_point: None,
         }
     }
 
@@ -393,6 +394,7 @@ mod tests {
                     features: out.features,
                     hidden: out.hidden,
                     behaviour_cloning: None,
+                    attended_point: None,
                 },
             )
             .unwrap();

@@ -14,6 +14,9 @@ pub struct LossInput<B: Backend> {
     /// Behavioural-cloning loss per demo `[N]`, present only when the inner demo has
     /// actions (MIL with robot demos); learned losses ignore it.
     pub behaviour_cloning: Option<Tensor<B, 1>>,
+    /// The feature point `[N, T, 2]` the policy's pose heads attend to, where it has one
+    /// ([`crate::PolicyOutput::attended_point`]).
+    pub attended_point: Option<Tensor<B, 3>>,
 }
 
 /// A (learned or fixed) objective over policy activations of one demo per task.

@@ -72,6 +72,9 @@ pub struct PolicyOutput<B: Backend> {
     /// Auxiliary gripper-pose predictions `[N, T, P]`, in the order of
     /// [`Policy::aux_poses`].
     pub poses: Vec<Tensor<B, 3>>,
+    /// The one feature point `[N, T, 2]` the pose heads read, where they attend to a
+    /// channel (daml-nn's `pose_attention`); `None` otherwise.
+    pub attended_point: Option<Tensor<B, 3>>,
 }
 
 /// Supervision from robot demos.

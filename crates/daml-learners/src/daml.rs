@@ -316,6 +316,7 @@ where
                 features: out.features,
                 hidden: out.hidden,
                 behaviour_cloning,
+                attended_point: out.attended_point,
             },
         )?;
         let total = l.sum();

@@ -226,6 +226,7 @@ mod tests {
             )
             .reshape([2, 8, 5]),
             behaviour_cloning: None,
+            attended_point: None,
         };
         let l: Vec<f32> = AdaptationLoss::<B>::loss(loss, psi, &input)
             .unwrap()

@@ -7,6 +7,8 @@
 //! * `channel-temporal` ([`ChannelTemporalLoss`]): the temporal loss with its feature
 //!   head shared across the feature channels (not in the paper; issue 9's placing
 //!   experiment).
+//! * `end-point` ([`EndPointLoss`]): the policy's attended feature point against where the
+//!   video's moving things end (not in the paper; issue 9's placing experiment).
 //! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
 //!   actions (MIL with robot demos).
 //!
@@ -17,6 +19,7 @@
 mod bc;
 mod channel_temporal;
 mod conv_stack;
+mod end_point;
 mod linear;
 mod temporal;
 
@@ -26,6 +29,7 @@ use daml_core::{AdaptationLoss, Registry};
 
 pub use bc::BehaviourCloningLoss;
 pub use channel_temporal::{ChannelTemporalLoss, ChannelTemporalLossConfig};
+pub use end_point::{EndPointLoss, EndPointLossConfig};
 pub use linear::{LinearLoss, LinearLossConfig};
 pub use temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
 
@@ -121,6 +125,13 @@ pub fn builtin_losses<B: Backend>() -> Registry<LossConstructor<B>> {
     })
     .and_then(|r| {
         r.register(
+            "end-point",
+            "the policy's attended point against where the video's moving things end (not in the paper)",
+            end_point::build::<B>,
+        )
+    })
+    .and_then(|r| {
+        r.register(
             "bc",
             "behavioural cloning on an inner demo with actions (MIL)",
             bc::build::<B>,
@@ -202,6 +213,7 @@ mod tests {
                 "temporal",
                 "linear",
                 "channel-temporal",
+                "end-point",
                 "bc",
                 "weighted-square"
             ]
@@ -218,6 +230,7 @@ mod tests {
             features: Tensor::zeros([2, 5, 4], &Default::default()),
             hidden: Tensor::ones([2, 5, 3], &Default::default()),
             behaviour_cloning: None,
+            attended_point: None,
         };
         let l = AdaptationLoss::<B>::loss(&*loss, &psi, &input)
             .unwrap()
@@ -235,6 +248,7 @@ mod tests {
             features: Tensor::ones([3, 12, 4], &device),
             hidden: Tensor::ones([3, 12, 5], &device).mul_scalar(0.5),
             behaviour_cloning: Some(Tensor::ones([3], &device)),
+            attended_point: Some(Tensor::ones([3, 12, 2], &device).mul_scalar(0.3)),
         };
         for name in registry.names() {
             let loss = (registry.get(name).unwrap())(&LossSpec {

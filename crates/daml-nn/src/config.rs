@@ -126,6 +126,17 @@ pub struct PolicyConfig {
     /// made before the option existed stay valid.
     #[serde(skip_serializing_if = "AdaptedParams::is_all")]
     pub adapted_params: AdaptedParams,
+    /// The auxiliary pose heads read one attended point instead of every feature point
+    /// (`pose.attention`, `[C]` logits starting at 0, adapted in the inner step): the point
+    /// `sum_c softmax(l)_c (x_c, y_c)` of the (gated) feature points, through each pose
+    /// head's linear layer. Not in the paper. An inner step on the logits can only choose
+    /// *which* channel's point the pose is read from, so what it learns from a video (the
+    /// container the item ends in) carries to a scene where the containers stand
+    /// elsewhere; the pose heads' other inputs would only carry positions. Default false
+    /// (and then left out of the serialised config, so the cache keys of earlier runs stay
+    /// valid).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub pose_attention: bool,
 }
 
 /// The parameters DAML's inner step updates ([`PolicyConfig::adapted_params`]).
@@ -140,6 +151,10 @@ pub enum AdaptedParams {
     /// feature points count, so a step that does not identify the task cannot disturb the
     /// rest of the policy either.
     FeatureGate,
+    /// Only the pose heads' attention logits (`pose_attention`, which then needs
+    /// `pose_attention = true` and a pose head): the inner step can only choose which
+    /// channel the auxiliary poses are read from.
+    PoseAttention,
 }
 
 impl AdaptedParams {
@@ -201,6 +216,7 @@ impl Default for PolicyConfig {
             feature_gate: false,
             soft_argmax_null: false,
             adapted_params: AdaptedParams::All,
+            pose_attention: false,
         }
     }
 }
@@ -301,6 +317,12 @@ impl PolicyConfig {
         }
         if self.adapted_params == AdaptedParams::FeatureGate && !self.feature_gate {
             return bad("adapted_params = \"feature_gate\" needs feature_gate = true".into());
+        }
+        if self.pose_attention && self.aux_poses.is_empty() {
+            return bad("pose_attention = true needs an auxiliary pose head (aux_poses)".into());
+        }
+        if self.adapted_params == AdaptedParams::PoseAttention && !self.pose_attention {
+            return bad("adapted_params = \"pose_attention\" needs pose_attention = true".into());
         }
         if let Some(scale) = self.soft_argmax_scale {
             if !(scale.is_finite() && scale > 0.0) {

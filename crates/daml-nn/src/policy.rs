@@ -64,10 +64,26 @@ pub struct ConvPolicy {
     soft_argmax_scale: Option<usize>,
     feature_gate: Option<usize>,
     soft_argmax_null: Option<usize>,
+    /// The pose heads' attention logits `[C]` ([`PolicyConfig::pose_attention`]).
+    pose_attention: Option<usize>,
     poses: Vec<(usize, usize)>,
     fc: Vec<(usize, usize)>,
     head: HeadIdx,
     gripper: Option<(usize, usize)>,
+}
+
+/// The point `sum_c softmax(logits)_c (x_c, y_c)` of feature points `[N, T, 2C]` laid out
+/// `[x_1..x_C, y_1..y_C]`, with logits `[R, C]` (`R` = 1 or `N`): `[N, T, 2]`.
+fn attended_point<B: Backend>(features: Tensor<B, 3>, logits: Tensor<B, 2>) -> Tensor<B, 3> {
+    let [n, t, f] = features.dims();
+    let [r, c] = logits.dims();
+    let weights = activation::softmax(logits, 1).reshape([r, 1, c]);
+    let x = features.clone().slice([0..n, 0..t, 0..c]);
+    let y = features.slice([0..n, 0..t, c..f]);
+    Tensor::cat(
+        vec![(x * weights.clone()).sum_dim(2), (y * weights).sum_dim(2)],
+        2,
+    )
 }
 
 fn he(fan_in: usize) -> Init {
@@ -178,6 +194,10 @@ impl ConvPolicy {
                 Init::Zeros,
             )
         });
+        let pose_attention = config
+            .pose_attention
+            .then(|| s.push("pose.attention".into(), &[f / 2], true, Init::Zeros));
+        let pose_inputs = if config.pose_attention { 2 } else { f };
         let poses = config
             .aux_poses
             .iter()
@@ -186,7 +206,7 @@ impl ConvPolicy {
                     AuxPose::Final => "pose.final",
                     AuxPose::Contact => "pose.contact",
                 };
-                s.dense(name, f, config.pose_dim, glorot(f))
+                s.dense(name, pose_inputs, config.pose_dim, glorot(pose_inputs))
             })
             .collect();
         let mut width = f
@@ -214,9 +234,14 @@ impl ConvPolicy {
         let gripper = config
             .gripper
             .then(|| s.dense("gripper", width, 1, glorot(width)));
-        if config.adapted_params == AdaptedParams::FeatureGate {
+        let only_adapted = match config.adapted_params {
+            AdaptedParams::All => None,
+            AdaptedParams::FeatureGate => Some(feature_gate),
+            AdaptedParams::PoseAttention => Some(pose_attention),
+        };
+        if let Some(adapted) = only_adapted {
             for (i, spec) in s.0.iter_mut().enumerate() {
-                spec.adapt = Some(i) == feature_gate;
+                spec.adapt = Some(i) == adapted;
             }
         }
         Ok(ConvPolicy {
@@ -228,6 +253,7 @@ impl ConvPolicy {
             soft_argmax_scale,
             feature_gate,
             soft_argmax_null,
+            pose_attention,
             poses,
             fc,
             head,
@@ -328,10 +354,14 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             let [r, c] = gate.dims();
             features = features * Tensor::cat(vec![gate.clone(), gate], 1).reshape([r, 1, 2 * c]);
         }
+        let attended = self
+            .pose_attention
+            .map(|i| attended_point(features.clone(), params.tensors()[i].clone()));
+        let pose_input = attended.clone().unwrap_or_else(|| features.clone());
         let poses: Vec<Tensor<B, 3>> = self
             .poses
             .iter()
-            .map(|&p| Self::dense(params, features.clone(), p))
+            .map(|&p| Self::dense(params, pose_input.clone(), p))
             .collect();
         let mut parts = vec![features.clone(), obs.state.clone()];
         if let Some(bt) = self.bias_transform {
@@ -370,6 +400,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             action,
             gripper_logit,
             poses,
+            attended_point: attended,
         }
     }
 

@@ -183,9 +183,10 @@ pub struct RolloutValidation {
     pub max_tasks: Option<usize>,
     /// Seed of the demos and placements (default 2000, distinct from the evaluation's 1000).
     pub seed: u64,
-    /// Domain of the conditioning human demos (default `human-same-view`, Table 1; Table 2:
+    /// Domain of the conditioning demos (default `human-same-view`, Table 1; Table 2:
     /// `human-other-room`, on the training backgrounds as the validation objects' demos are
-    /// recorded). Left out of the serialised settings at its default, so the configs and
+    /// recorded; `robot`: robot demos with their actions, for a learner whose inner loss
+    /// needs them, as the evaluation's `domain = "robot"`). Left out of the serialised settings at its default, so the configs and
     /// fingerprints of runs made before the option existed stay valid.
     #[serde(skip_serializing_if = "is_same_view")]
     pub domain: daml_data::Domain,
@@ -228,12 +229,6 @@ impl RolloutValidation {
             return Err(PipelineError::Config(
                 "rollouts.trials must be at least 1".into(),
             ));
-        }
-        if !self.domain.is_human() {
-            return Err(PipelineError::Config(format!(
-                "rollouts.domain {}: the conditioning demos must come from a human domain",
-                self.domain
-            )));
         }
         if self.max_tasks == Some(0) {
             return Err(PipelineError::Config(

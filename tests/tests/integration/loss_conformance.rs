@@ -3,8 +3,8 @@
 //! from a demo of the kind it accepts.
 
 use burn_ndarray::NdArray;
-use daml_core::AdaptationLoss;
 use daml_core::{dummy::dummy_meta_batch, MetaBatch, MetaLearner};
+use daml_core::{AdaptationLoss, AuxPose};
 use daml_learners::{Daml, DamlConfig, LossSelection};
 use daml_losses::{builtin_losses, LossSpec};
 use daml_nn::{ConvLayerConfig, PolicyConfig};
@@ -22,6 +22,10 @@ fn tiny(loss: &str) -> DamlConfig {
                 stride: 2,
             }],
             hidden: vec![16],
+            // Every loss must work with a policy whose pose head attends to one feature
+            // point (the `end-point` loss needs it).
+            aux_poses: vec![AuxPose::Final],
+            pose_attention: true,
             ..PolicyConfig::small()
         },
         loss: LossSelection {

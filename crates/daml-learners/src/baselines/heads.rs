@@ -90,6 +90,7 @@ impl<B: PatchBackend> Heads<B> {
             action,
             gripper_logit,
             poses,
+            attended_point: None,
         }
     }
 }

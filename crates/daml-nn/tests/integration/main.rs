@@ -11,3 +11,4 @@
 
 mod aux_poses;
 mod feature_gate;
+mod pose_attention;

@@ -1,0 +1,96 @@
+//! The pose heads' attention: adapted `[C]` logits that choose which channel's feature
+//! point the auxiliary poses are read from.
+
+use burn_ndarray::NdArray;
+use burn_tensor::{Tensor, TensorData};
+use daml_core::{AuxPose, Observations, ParamSet, Policy};
+use daml_nn::{AdaptedParams, ConvLayerConfig, ConvPolicy, PolicyConfig};
+
+type B = NdArray<f32>;
+
+fn config(adapted_params: AdaptedParams) -> PolicyConfig {
+    PolicyConfig {
+        image_height: 8,
+        image_width: 8,
+        conv: vec![ConvLayerConfig {
+            filters: 3,
+            kernel: 3,
+            stride: 1,
+        }],
+        hidden: vec![4],
+        action_dim: 2,
+        state_dim: 2,
+        bias_transform_dim: 0,
+        aux_poses: vec![AuxPose::Final],
+        pose_dim: 2,
+        pose_attention: true,
+        adapted_params,
+        ..Default::default()
+    }
+}
+
+fn clip() -> Observations<B> {
+    let device = Default::default();
+    let data: Vec<f32> = (0..2 * 3 * 64)
+        .map(|i| ((i * 37) % 11) as f32 / 11.0)
+        .collect();
+    Observations {
+        rgb: Tensor::from_data(TensorData::new(data, [1, 2, 3, 8, 8]), &device),
+        depth: None,
+        state: Tensor::zeros([1, 2, 2], &device),
+    }
+}
+
+#[test]
+fn a_peaked_attention_reads_the_pose_from_one_channel() {
+    let p = ConvPolicy::new(config(AdaptedParams::All)).unwrap();
+    let device = Default::default();
+    let specs = p.specs();
+    let index = |name: &str| specs.iter().position(|s| s.name == name).unwrap();
+    let (logits, weight, bias) = (
+        index("pose.attention"),
+        index("pose.final.weight"),
+        index("pose.final.bias"),
+    );
+    assert_eq!(specs[logits].shape, vec![3]);
+    assert!(specs[logits].adapt);
+    // The pose head reads a 2-D point.
+    assert_eq!(specs[weight].shape, vec![2, 2]);
+    let mut values = p.init_values(3).unwrap();
+    values.values[logits] = vec![-30.0, 30.0, -30.0];
+    values.values[weight] = vec![1.0, 0.0, 0.0, 1.0];
+    values.values[bias] = vec![0.0, 0.0];
+    let params: ParamSet<B> = values.to_param_set(&device);
+    let out = p.forward(&params, &clip());
+    let f: Vec<f32> = out.features.into_data().to_vec().unwrap();
+    let pose: Vec<f32> = out.poses[0].clone().into_data().to_vec().unwrap();
+    // [N, T, 2C] laid out [x_1..x_C, y_1..y_C]: channel 1 is (f[1], f[4]) in frame 0.
+    for t in 0..2 {
+        assert!((pose[2 * t] - f[6 * t + 1]).abs() < 1e-5, "frame {t} x");
+        assert!((pose[2 * t + 1] - f[6 * t + 4]).abs() < 1e-5, "frame {t} y");
+    }
+}
+
+#[test]
+fn adapting_only_the_attention_leaves_the_rest_to_meta_training() {
+    let p = ConvPolicy::new(config(AdaptedParams::PoseAttention)).unwrap();
+    let adapted: Vec<&str> = p
+        .specs()
+        .iter()
+        .filter(|s| s.adapt)
+        .map(|s| s.name.as_str())
+        .collect();
+    assert_eq!(adapted, ["pose.attention"]);
+    let err = ConvPolicy::new(PolicyConfig {
+        pose_attention: false,
+        ..config(AdaptedParams::PoseAttention)
+    })
+    .expect_err("attention-only adaptation without the attention must be refused");
+    assert!(err.to_string().contains("pose_attention = true"), "{err}");
+    let err = ConvPolicy::new(PolicyConfig {
+        aux_poses: Vec::new(),
+        ..config(AdaptedParams::All)
+    })
+    .expect_err("an attention without a pose head must be refused");
+    assert!(err.to_string().contains("aux_poses"), "{err}");
+}
