@@ -6,9 +6,9 @@
 //! whose feature points moved most between the first and the last frame (the hand, the
 //! item) give the *end point*
 //!
-//! `r = sum_c softmax_c(k |f_c(T) - f_c(1)|^2) f_c(T)`,
+//! `r = sum_c softmax_c(k |f_c(T) - f_c(1)|^2 / s^2) f_c(T)`,
 //!
-//! a softmax over channels with a learned sharpness `k`, and the loss is the squared
+//! a softmax over channels with a learned sharpness `k` (`s^2` below), and the loss is the squared
 //! distance of the policy's attended point `a(t)` (daml-nn's `pose_attention`: the one
 //! feature point its pose heads read, `sum_c softmax(l)_c f_c(t)`) from it, over the
 //! video's frames, in units of the spread of the feature points:
@@ -17,8 +17,8 @@
 //!
 //! with `r` and `s` held fixed (a stop-gradient). Soft-argmax points crowd towards the
 //! image centre (a spread of a few hundredths at the start of meta-training), so without
-//! the normalisation the step would be hundreds of times smaller there than once the points
-//! sharpen.
+//! the normalisation by `s^2` the motions would not stand out and the step would be
+//! hundreds of times smaller there than once the points sharpen.
 //!
 //! Its gradient on an attention logit `l_c` is `2w/(T s^2) sum_t p_c (f_c(t) - a(t)) . (a(t) - r)`:
 //! it raises the channels whose points stay near the end point through the video, the
@@ -43,9 +43,9 @@ pub struct EndPointLossConfig {
     /// 16 channels a logit's gradient is then about a tenth of the weight; the meta-learned
     /// step size moves slowly from where it starts, so set that to match.
     pub weight: f32,
-    /// The starting sharpness `k` of the softmax over the channels' squared motion
-    /// (default 20: a channel that moved half the image's half-width counts e^5 times one
-    /// that stood still). Meta-learned (as its logarithm).
+    /// The starting sharpness `k` of the softmax over the channels' squared motion in units
+    /// of the points' spread (default 20: a channel that moved half the spread counts e^5
+    /// times one that stood still). Meta-learned (as its logarithm).
     pub sharpness: f32,
 }
 
@@ -104,8 +104,14 @@ impl EndPointLoss {
         })
     }
 
-    /// The end point `r [N, 2]` of feature points `[N, T, 2C]` (held fixed).
-    fn end_point<B: Backend>(&self, psi: &ParamSet<B>, features: &Tensor<B, 3>) -> Tensor<B, 2> {
+    /// The end point `r [N, 2]` of feature points `[N, T, 2C]` (held fixed), given their
+    /// spread `s^2 [N]`.
+    fn end_point<B: Backend>(
+        &self,
+        psi: &ParamSet<B>,
+        features: &Tensor<B, 3>,
+        spread: Tensor<B, 1>,
+    ) -> Tensor<B, 2> {
         let [n, t, f] = features.dims();
         let c = self.channels;
         let frame = |i: usize| {
@@ -119,7 +125,8 @@ impl EndPointLoss {
         let motion = (last.clone() - first)
             .powi_scalar(2)
             .sum_dim(1)
-            .reshape([n, c]);
+            .reshape([n, c])
+            / spread.reshape([n, 1]);
         let sharpness = psi.tensors()[0].clone().exp().reshape([1, 1]);
         let weights = activation::softmax(motion * sharpness, 1).reshape([n, 1, c]);
         (last * weights).sum_dim(2).reshape([n, 2])
@@ -172,9 +179,11 @@ impl<B: Backend> AdaptationLoss<B> for EndPointLoss {
                 2 * self.channels
             )));
         }
-        let end = self.end_point(psi, &input.features).reshape([n, 1, 2]);
-        let distance = (attended.clone() - end).powi_scalar(2).sum_dim(2);
         let spread = self.spread(&input.features);
+        let end = self
+            .end_point(psi, &input.features, spread.clone())
+            .reshape([n, 1, 2]);
+        let distance = (attended.clone() - end).powi_scalar(2).sum_dim(2);
         Ok((distance.mean_dim(1).reshape([n]) / spread).mul_scalar(self.weight))
     }
 }
