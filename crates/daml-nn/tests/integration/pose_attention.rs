@@ -74,11 +74,11 @@ fn a_peaked_attention_reads_the_pose_from_one_channel() {
 #[test]
 fn adapting_only_the_attention_leaves_the_rest_to_meta_training() {
     let p = ConvPolicy::new(config(AdaptedParams::PoseAttention)).unwrap();
-    let adapted: Vec<&str> = p
+    let adapted: Vec<String> = p
         .specs()
         .iter()
         .filter(|s| s.adapt)
-        .map(|s| s.name.as_str())
+        .map(|s| s.name.clone())
         .collect();
     assert_eq!(adapted, ["pose.attention"]);
     let err = ConvPolicy::new(PolicyConfig {
