@@ -1,9 +1,9 @@
 //! The per-channel feature gate: an adapted `[C]` parameter that scales each channel's
 //! feature point before the pose heads and the fully connected layers.
 
+use crate::support::clip;
 use burn_ndarray::NdArray;
-use burn_tensor::{Tensor, TensorData};
-use daml_core::{Observations, ParamSet, Policy};
+use daml_core::{ParamSet, Policy};
 use daml_nn::{ConvLayerConfig, ConvPolicy, PolicyConfig};
 
 type B = NdArray<f32>;
@@ -25,18 +25,6 @@ fn policy(feature_gate: bool) -> ConvPolicy {
         ..Default::default()
     })
     .unwrap()
-}
-
-fn clip() -> Observations<B> {
-    let device = Default::default();
-    let data: Vec<f32> = (0..2 * 3 * 64)
-        .map(|i| ((i * 37) % 11) as f32 / 11.0)
-        .collect();
-    Observations {
-        rgb: Tensor::from_data(TensorData::new(data, [1, 2, 3, 8, 8]), &device),
-        depth: None,
-        state: Tensor::zeros([1, 2, 2], &device),
-    }
 }
 
 fn features(p: &ConvPolicy, params: &ParamSet<B>) -> Vec<f32> {

@@ -12,3 +12,4 @@
 mod aux_poses;
 mod feature_gate;
 mod pose_attention;
+mod support;

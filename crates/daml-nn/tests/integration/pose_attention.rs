@@ -1,9 +1,9 @@
 //! The pose heads' attention: adapted `[C]` logits that choose which channel's feature
 //! point the auxiliary poses are read from.
 
+use crate::support::clip;
 use burn_ndarray::NdArray;
-use burn_tensor::{Tensor, TensorData};
-use daml_core::{AuxPose, Observations, ParamSet, Policy};
+use daml_core::{AuxPose, ParamSet, Policy};
 use daml_nn::{AdaptedParams, ConvLayerConfig, ConvPolicy, PolicyConfig};
 
 type B = NdArray<f32>;
@@ -26,18 +26,6 @@ fn config(adapted_params: AdaptedParams) -> PolicyConfig {
         pose_attention: true,
         adapted_params,
         ..Default::default()
-    }
-}
-
-fn clip() -> Observations<B> {
-    let device = Default::default();
-    let data: Vec<f32> = (0..2 * 3 * 64)
-        .map(|i| ((i * 37) % 11) as f32 / 11.0)
-        .collect();
-    Observations {
-        rgb: Tensor::from_data(TensorData::new(data, [1, 2, 3, 8, 8]), &device),
-        depth: None,
-        state: Tensor::zeros([1, 2, 2], &device),
     }
 }
 
