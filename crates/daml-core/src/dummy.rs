@@ -88,6 +88,7 @@ impl<B: Backend> Policy<B> for DummyPolicy {
             gripper_logit: None,
             poses: Vec::new(),
             attended_point: None,
+            attention: None,
         }
     }
 
@@ -395,6 +396,7 @@ mod tests {
                     hidden: out.hidden,
                     behaviour_cloning: None,
                     attended_point: None,
+                    attention: None,
                 },
             )
             .unwrap();

@@ -17,6 +17,9 @@ pub struct LossInput<B: Backend> {
     /// The feature point `[N, T, 2]` the policy's pose heads attend to, where it has one
     /// ([`crate::PolicyOutput::attended_point`]).
     pub attended_point: Option<Tensor<B, 3>>,
+    /// The weights `[R, C]` over the channels that make `attended_point`
+    /// ([`crate::PolicyOutput::attention`]).
+    pub attention: Option<Tensor<B, 2>>,
 }
 
 /// A (learned or fixed) objective over policy activations of one demo per task.
@@ -35,6 +38,15 @@ pub trait AdaptationLoss<B: Backend> {
 
     /// Whether the loss needs the inner demo's actions (behavioural cloning).
     fn needs_actions(&self) -> bool {
+        false
+    }
+
+    /// Whether the loss takes the feature points as constants (default false). The learner
+    /// then hands them over cut from every gradient: the inner step's, and the
+    /// meta-gradient's through it (a stop-gradient at one level of `Autodiff<Autodiff<B>>`
+    /// would still leave the second-order path to the conv layers), so meta-training cannot
+    /// shape the demo's points through this loss.
+    fn holds_features(&self) -> bool {
         false
     }
 }

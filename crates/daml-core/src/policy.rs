@@ -75,6 +75,9 @@ pub struct PolicyOutput<B: Backend> {
     /// The one feature point `[N, T, 2]` the pose heads read, where they attend to a
     /// channel (daml-nn's `pose_attention`); `None` otherwise.
     pub attended_point: Option<Tensor<B, 3>>,
+    /// The weights `[R, C]` over the channels that make
+    /// [`attended_point`](Self::attended_point) (`R` = 1 or `N`); `None` without it.
+    pub attention: Option<Tensor<B, 2>>,
 }
 
 /// Supervision from robot demos.

@@ -20,7 +20,9 @@
 //! `Problem::placing`; identification chance is then 50 % against the swapped task), `null`
 //! (0|1: `PolicyConfig::soft_argmax_null`), `pairwise` (0|1: the temporal loss's
 //! `pairwise_distances`, squared distances between every two channels' points), `adapt`
-//! (`all`|`gate`: `PolicyConfig::adapted_params`).
+//! (`all`|`gate`: `PolicyConfig::adapted_params`), `attention` (0|1: a final-pose head on one
+//! attended feature point, only its attention logits adapted; with `placing=1`, e.g.
+//! `loss=end-point`), `hold` (0|1: the `end-point` loss's `hold_features`).
 
 #[path = "../tests/integration/support/mod.rs"]
 mod support;
@@ -65,6 +67,8 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "placing" => o.placing = flag(v),
                 "null" => o.null = flag(v),
                 "pairwise" => o.pairwise = flag(v),
+                "attention" => o.pose_attention = flag(v),
+                "hold" => o.hold_features = flag(v),
                 "adapt" => {
                     o.adapted = match v {
                         "all" => daml_nn::AdaptedParams::All,

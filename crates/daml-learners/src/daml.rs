@@ -313,10 +313,15 @@ where
         let l = loss.loss(
             &psi_ab,
             &LossInput {
-                features: out.features,
+                features: if loss.holds_features() {
+                    Tensor::from_inner(out.features.inner().detach())
+                } else {
+                    out.features
+                },
                 hidden: out.hidden,
                 behaviour_cloning,
                 attended_point: out.attended_point,
+                attention: out.attention,
             },
         )?;
         let total = l.sum();

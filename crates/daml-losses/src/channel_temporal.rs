@@ -227,6 +227,7 @@ mod tests {
             .reshape([2, 8, 5]),
             behaviour_cloning: None,
             attended_point: None,
+            attention: None,
         };
         let l: Vec<f32> = AdaptationLoss::<B>::loss(loss, psi, &input)
             .unwrap()

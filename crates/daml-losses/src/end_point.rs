@@ -47,6 +47,14 @@ pub struct EndPointLossConfig {
     /// of the points' spread (default 20: a channel that moved half the spread counts e^5
     /// times one that stood still). Meta-learned (as its logarithm).
     pub sharpness: f32,
+    /// Holds the video's feature points fixed in the attended point as well (default
+    /// false): the loss then depends on the policy's parameters only through the attention
+    /// weights, and it asks the learner for the points cut from the meta-gradient too
+    /// ([`AdaptationLoss::holds_features`]), so meta-training cannot shape the video's
+    /// points through the inner step until the loss has nothing to say (with it off, the
+    /// thirteenth session's placing run had an inner loss of about 0.001 from iteration 300
+    /// on). The conv layers are then trained by the outer objective alone.
+    pub hold_features: bool,
 }
 
 impl Default for EndPointLossConfig {
@@ -54,6 +62,7 @@ impl Default for EndPointLossConfig {
         EndPointLossConfig {
             weight: 1.0,
             sharpness: 20.0,
+            hold_features: false,
         }
     }
 }
@@ -64,6 +73,7 @@ impl Default for EndPointLossConfig {
 pub struct EndPointLoss {
     specs: Vec<ParamSpec>,
     weight: f32,
+    hold_features: bool,
     channels: usize,
 }
 
@@ -100,6 +110,7 @@ impl EndPointLoss {
         Ok(EndPointLoss {
             specs,
             weight: config.weight,
+            hold_features: config.hold_features,
             channels: feature_dim / 2,
         })
     }
@@ -130,6 +141,27 @@ impl EndPointLoss {
         let sharpness = psi.tensors()[0].clone().exp().reshape([1, 1]);
         let weights = activation::softmax(motion * sharpness, 1).reshape([n, 1, c]);
         (last * weights).sum_dim(2).reshape([n, 2])
+    }
+
+    /// The attended point `[N, T, 2]` from the policy's attention weights over the feature
+    /// points held fixed (`hold_features`).
+    fn attended_on_held_points<B: Backend>(
+        &self,
+        input: &LossInput<B>,
+    ) -> daml_core::Result<Tensor<B, 3>> {
+        let weights = input.attention.clone().ok_or_else(|| {
+            CoreError::Unsupported(
+                "adaptation loss 'end-point' with hold_features needs the policy's attention \
+                 weights"
+                    .into(),
+            )
+        })?;
+        let [n, t, _] = input.features.dims();
+        let [r, c] = weights.dims();
+        let points = input.features.clone().detach().reshape([n, t, 2, c]);
+        Ok((points * weights.reshape([r, 1, 1, c]))
+            .sum_dim(3)
+            .reshape([n, t, 2]))
     }
 
     /// The mean squared distance `s^2 [N]` of the feature points `[N, T, 2C]` from each
@@ -164,6 +196,10 @@ impl<B: Backend> AdaptationLoss<B> for EndPointLoss {
         &self.specs
     }
 
+    fn holds_features(&self) -> bool {
+        self.hold_features
+    }
+
     fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
         let attended = input.attended_point.as_ref().ok_or_else(|| {
             CoreError::Unsupported(
@@ -183,6 +219,11 @@ impl<B: Backend> AdaptationLoss<B> for EndPointLoss {
         let end = self
             .end_point(psi, &input.features, spread.clone())
             .reshape([n, 1, 2]);
+        let attended = if self.hold_features {
+            self.attended_on_held_points(input)?
+        } else {
+            attended.clone()
+        };
         let distance = (attended.clone() - end).powi_scalar(2).sum_dim(2);
         Ok((distance.mean_dim(1).reshape([n]) / spread).mul_scalar(self.weight))
     }
@@ -210,6 +251,7 @@ mod tests {
             hidden: Tensor::zeros([1, 2, 3], device),
             behaviour_cloning: None,
             attended_point: Some(attended),
+            attention: None,
         }
     }
 
@@ -217,6 +259,7 @@ mod tests {
         let config = EndPointLossConfig {
             weight: 1.0,
             sharpness: 1000.0,
+            hold_features: false,
         };
         EndPointLoss::new(config, 4).unwrap()
     }
@@ -267,6 +310,69 @@ mod tests {
             assert!((g[2 * t] + 0.4 / 0.2525).abs() < 1e-3, "{g:?}");
             assert!((g[2 * t + 1] + 0.6 / 0.2525).abs() < 1e-3, "{g:?}");
         }
+    }
+
+    #[test]
+    fn holding_the_features_leaves_the_value_and_only_the_attention_gets_a_gradient() {
+        type AB = Autodiff<B>;
+        let device = Default::default();
+        let held = EndPointLoss::new(
+            EndPointLossConfig {
+                hold_features: true,
+                ..EndPointLossConfig::default()
+            },
+            4,
+        )
+        .unwrap();
+        let psi = ParamValues::init(AdaptationLoss::<AB>::param_specs(&held), 0)
+            .to_param_set::<AB>(&device);
+        let features = Tensor::<AB, 3>::from_data(TensorData::new(features(), [1, 2, 4]), &device)
+            .require_grad();
+        let weights =
+            Tensor::<AB, 2>::from_data(TensorData::new(vec![0.25f32, 0.75], [1, 2]), &device)
+                .require_grad();
+        // The attended point the policy would give: 0.25 channel 0 + 0.75 channel 1.
+        let attended = Tensor::<AB, 3>::from_data(
+            TensorData::new(vec![-0.25f32, -0.25, 0.425, 0.575], [1, 2, 2]),
+            &device,
+        );
+        let input = LossInput {
+            features: features.clone(),
+            attention: Some(weights.clone()),
+            ..input(attended, &device)
+        };
+        assert!(AdaptationLoss::<AB>::holds_features(&held));
+        let value = AdaptationLoss::<AB>::loss(&held, &psi, &input).unwrap();
+        let free = EndPointLoss::new(EndPointLossConfig::default(), 4).unwrap();
+        let expected = AdaptationLoss::<AB>::loss(&free, &psi, &input).unwrap();
+        let (v, e) = (value.clone().into_scalar(), expected.into_scalar());
+        assert!((v - e).abs() < 1e-5, "{v} against {e}");
+        let grads = value.sum().backward();
+        assert!(features.grad(&grads).is_none());
+        let g: Vec<f32> = weights.grad(&grads).unwrap().into_data().to_vec().unwrap();
+        // Channel 0 stays near the end point through the video, channel 1 only arrives
+        // there: the loss falls faster by raising channel 0 (a still container).
+        assert!(g[0] < g[1], "{g:?}");
+    }
+
+    #[test]
+    fn holding_the_features_needs_the_attention_weights() {
+        let held = EndPointLoss::new(
+            EndPointLossConfig {
+                hold_features: true,
+                ..EndPointLossConfig::default()
+            },
+            4,
+        )
+        .unwrap();
+        let device = Default::default();
+        let psi = ParamValues::init(AdaptationLoss::<B>::param_specs(&held), 0)
+            .to_param_set::<B>(&device);
+        let input = input(Tensor::<B, 3>::zeros([1, 2, 2], &device), &device);
+        let e = AdaptationLoss::<B>::loss(&held, &psi, &input)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("attention weights"), "{e}");
     }
 
     #[test]

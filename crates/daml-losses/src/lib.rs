@@ -231,6 +231,7 @@ mod tests {
             hidden: Tensor::ones([2, 5, 3], &Default::default()),
             behaviour_cloning: None,
             attended_point: None,
+            attention: None,
         };
         let l = AdaptationLoss::<B>::loss(&*loss, &psi, &input)
             .unwrap()
@@ -249,6 +250,7 @@ mod tests {
             hidden: Tensor::ones([3, 12, 5], &device).mul_scalar(0.5),
             behaviour_cloning: Some(Tensor::ones([3], &device)),
             attended_point: Some(Tensor::ones([3, 12, 2], &device).mul_scalar(0.3)),
+            attention: Some(Tensor::ones([3, 2], &device).mul_scalar(0.5)),
         };
         for name in registry.names() {
             let loss = (registry.get(name).unwrap())(&LossSpec {

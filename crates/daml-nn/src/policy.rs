@@ -72,12 +72,12 @@ pub struct ConvPolicy {
     gripper: Option<(usize, usize)>,
 }
 
-/// The point `sum_c softmax(logits)_c (x_c, y_c)` of feature points `[N, T, 2C]` laid out
-/// `[x_1..x_C, y_1..y_C]`, with logits `[R, C]` (`R` = 1 or `N`): `[N, T, 2]`.
-fn attended_point<B: Backend>(features: Tensor<B, 3>, logits: Tensor<B, 2>) -> Tensor<B, 3> {
+/// The point `sum_c w_c (x_c, y_c)` of feature points `[N, T, 2C]` laid out
+/// `[x_1..x_C, y_1..y_C]`, with weights `[R, C]` (`R` = 1 or `N`): `[N, T, 2]`.
+fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>) -> Tensor<B, 3> {
     let [n, t, f] = features.dims();
-    let [r, c] = logits.dims();
-    let weights = activation::softmax(logits, 1).reshape([r, 1, c]);
+    let [r, c] = weights.dims();
+    let weights = weights.reshape([r, 1, c]);
     let x = features.clone().slice([0..n, 0..t, 0..c]);
     let y = features.slice([0..n, 0..t, c..f]);
     Tensor::cat(
@@ -354,9 +354,12 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             let [r, c] = gate.dims();
             features = features * Tensor::cat(vec![gate.clone(), gate], 1).reshape([r, 1, 2 * c]);
         }
-        let attended = self
+        let attention = self
             .pose_attention
-            .map(|i| attended_point(features.clone(), params.tensors()[i].clone()));
+            .map(|i| activation::softmax(params.tensors()[i].clone(), 1));
+        let attended = attention
+            .clone()
+            .map(|w| attended_point(features.clone(), w));
         let pose_input = attended.clone().unwrap_or_else(|| features.clone());
         let poses: Vec<Tensor<B, 3>> = self
             .poses
@@ -401,6 +404,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             gripper_logit,
             poses,
             attended_point: attended,
+            attention,
         }
     }
 

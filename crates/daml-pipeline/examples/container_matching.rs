@@ -23,7 +23,8 @@
 //! ```text
 //! cargo run --release -p daml-pipeline --example container_matching -- DATA_DIR \
 //!     [iterations=3000] [every=250] [batch=32] [lr=0.001] [seed=0] [filters=16] \
-//!     [strides=2,2,1] [human=last|none] [hidden=100] [hue=0] [head=mlp|shared] [train_tasks=N]
+//!     [strides=2,2,1] [human=last|none|robot] [hidden=100] [hue=0] [head=mlp|shared] \
+//!     [train_tasks=N]
 //! ```
 //!
 //! `hue=H` rotates the hue of both frames of a training pair by one draw from [-H, H] turns
@@ -40,6 +41,12 @@
 //! `human=none` feeds a blank human frame: the robot's scene alone (with role-rotation
 //! training tasks, every training scene is shown with each container as the target, so it
 //! cannot be better than chance there).
+//!
+//! `human=robot` replaces the human demo's last frame with the last frame of *another robot
+//! demo* of the same task (never the paired demo itself, whose layout is the robot frame's):
+//! the same matching without the domain shift (demonstrator, viewpoint, background, light).
+//! If it is much easier than with the human frame, the shift is what the representation
+//! fails to bridge; if not, the matching itself is.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -73,7 +80,7 @@ struct Settings {
     seed: u64,
     filters: usize,
     strides: Vec<usize>,
-    human: bool,
+    human: HumanFrame,
     hidden: usize,
     hue: f32,
     shared: bool,
@@ -95,7 +102,7 @@ fn settings() -> Result<Settings> {
         seed: 0,
         filters: 16,
         strides: vec![2, 2, 1],
-        human: true,
+        human: HumanFrame::Last,
         hidden: 100,
         hue: 0.0,
         shared: false,
@@ -132,15 +139,27 @@ fn settings() -> Result<Settings> {
             }
             "human" => {
                 s.human = match v {
-                    "last" => true,
-                    "none" => false,
-                    _ => bail!("human must be last or none, not '{v}'"),
+                    "last" => HumanFrame::Last,
+                    "none" => HumanFrame::None,
+                    "robot" => HumanFrame::Robot,
+                    _ => bail!("human must be last, none or robot, not '{v}'"),
                 }
             }
             _ => bail!("unknown key '{k}'"),
         }
     }
     Ok(s)
+}
+
+/// What stands in the probe's place of the human demo's last frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum HumanFrame {
+    /// The human demo's last frame.
+    Last,
+    /// A blank frame: the robot's scene alone.
+    None,
+    /// The last frame of another robot demo of the task: no domain shift.
+    Robot,
 }
 
 /// One frame `[3, H, W]` of a demo.
@@ -184,22 +203,28 @@ fn recolour(frame: &[f32], [c, h, w]: [usize; 3], dh: f32) -> Vec<f32> {
 struct TaskFrames {
     /// Robot demos' first frames and their target slots.
     robot: Vec<(Vec<f32>, usize)>,
-    /// Human demos' last frames.
+    /// Human demos' last frames (`human=robot`: the robot demos' last frames, in the order
+    /// of `robot`).
     human: Vec<Vec<f32>>,
 }
 
-fn load(dataset: &Dataset, split: Split) -> Result<Vec<TaskFrames>> {
+fn load(dataset: &Dataset, split: Split, source: HumanFrame) -> Result<Vec<TaskFrames>> {
     let mut tasks = Vec::new();
     for t in dataset.tasks_in(split) {
         let mut robot = Vec::new();
+        let mut human = Vec::new();
         for &i in &t.robot {
             let d = dataset.demo(i)?.to_demo();
             robot.push((frame(&d, 0), slot(&d)?));
+            if source == HumanFrame::Robot {
+                human.push(frame(&d, d.len() - 1));
+            }
         }
-        let mut human = Vec::new();
-        for &(_, i) in &t.human {
-            let d = dataset.demo(i)?.to_demo();
-            human.push(frame(&d, d.len() - 1));
+        if source != HumanFrame::Robot {
+            for &(_, i) in &t.human {
+                let d = dataset.demo(i)?.to_demo();
+                human.push(frame(&d, d.len() - 1));
+            }
         }
         if !robot.is_empty() && !human.is_empty() {
             tasks.push(TaskFrames { robot, human });
@@ -309,15 +334,18 @@ fn tensors<B: Backend>(
 }
 
 /// Every (robot demo, human demo) pair of each task, the human demo taken from task
-/// `(i + shift) % n` (shift 0: the task's own).
-fn all_pairs(tasks: &[TaskFrames], shift: usize) -> Vec<(&[f32], &[f32], usize)> {
+/// `(i + shift) % n` (shift 0: the task's own); with `skip_same`, the pairs of a robot
+/// demo with its own last frame (`human=robot`) are left out.
+fn all_pairs(tasks: &[TaskFrames], shift: usize, skip_same: bool) -> Vec<(&[f32], &[f32], usize)> {
     let n = tasks.len();
     let mut pairs = Vec::new();
     for (i, t) in tasks.iter().enumerate() {
         let other = &tasks[(i + shift) % n];
-        for (r, slot) in &t.robot {
-            for h in &other.human {
-                pairs.push((h.as_slice(), r.as_slice(), *slot));
+        for (k, (r, slot)) in t.robot.iter().enumerate() {
+            for (j, h) in other.human.iter().enumerate() {
+                if !(skip_same && shift == 0 && j == k) {
+                    pairs.push((h.as_slice(), r.as_slice(), *slot));
+                }
             }
         }
     }
@@ -330,14 +358,14 @@ fn accuracy(
     pairs: &[(&[f32], &[f32], usize)],
     shape: [usize; 3],
     blank: &[f32],
-    human: bool,
+    human: HumanFrame,
 ) -> f64 {
     let device = Default::default();
     let mut right = 0usize;
     for chunk in pairs.chunks(64) {
         let chunk: Vec<_> = chunk
             .iter()
-            .map(|&(h, r, s)| (if human { h } else { blank }, r, s))
+            .map(|&(h, r, s)| (if human == HumanFrame::None { blank } else { h }, r, s))
             .collect();
         let (h, r, _) = tensors::<Inner>(&chunk, shape, &device);
         let pred = model.forward(h, r).argmax(1).reshape([chunk.len()]);
@@ -362,13 +390,19 @@ fn main() -> Result<()> {
             dataset.manifest().scene
         );
     }
-    let mut train = load(&dataset, Split::Train)?;
+    let mut train = load(&dataset, Split::Train, s.human)?;
     if let Some(n) = s.train_tasks {
         train.truncate(n);
     }
-    let val = load(&dataset, Split::Validation)?;
+    let val = load(&dataset, Split::Validation, s.human)?;
     if train.is_empty() || val.len() < 2 {
         bail!("{}: too few training or validation tasks", s.data.display());
+    }
+    if s.human == HumanFrame::Robot && train.iter().chain(&val).any(|t| t.robot.len() < 2) {
+        bail!(
+            "{}: human=robot needs at least two robot demos per task",
+            s.data.display()
+        );
     }
     let shape = {
         let d = &dataset.manifest().demos[0];
@@ -410,9 +444,10 @@ fn main() -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
     let blank = vec![0.0f32; shape.iter().product()];
 
-    let val_own = all_pairs(&val, 0);
-    let val_shuffled = all_pairs(&val, 1);
-    let train_probe: Vec<_> = all_pairs(&train, 0)
+    let skip_same = s.human == HumanFrame::Robot;
+    let val_own = all_pairs(&val, 0, skip_same);
+    let val_shuffled = all_pairs(&val, 1, skip_same);
+    let train_probe: Vec<_> = all_pairs(&train, 0, skip_same)
         .into_iter()
         .step_by(7)
         .take(600)
@@ -423,9 +458,17 @@ fn main() -> Result<()> {
         let owned: Vec<(Vec<f32>, Vec<f32>, usize)> = (0..s.batch)
             .map(|_| {
                 let t = &train[rng.random_range(0..train.len())];
-                let (r, slot) = &t.robot[rng.random_range(0..t.robot.len())];
-                let h = &t.human[rng.random_range(0..t.human.len())];
-                let h = if s.human { h } else { &blank };
+                let k = rng.random_range(0..t.robot.len());
+                let (r, slot) = &t.robot[k];
+                let h = match s.human {
+                    HumanFrame::Last => &t.human[rng.random_range(0..t.human.len())],
+                    HumanFrame::None => &blank,
+                    // Another robot demo of the task: one of the other n - 1.
+                    HumanFrame::Robot => {
+                        let n = t.human.len();
+                        &t.human[(k + 1 + rng.random_range(0..n - 1)) % n]
+                    }
+                };
                 let dh = if s.hue > 0.0 {
                     rng.random_range(-s.hue..=s.hue)
                 } else {

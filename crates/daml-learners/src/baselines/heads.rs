@@ -91,6 +91,7 @@ impl<B: PatchBackend> Heads<B> {
             gripper_logit,
             poses,
             attended_point: None,
+            attention: None,
         }
     }
 }

@@ -67,6 +67,12 @@ pub struct Problem {
     pub pairwise: bool,
     /// `PolicyConfig::adapted_params`.
     pub adapted: daml_nn::AdaptedParams,
+    /// A final-pose head (the target's centre, 2 values) reading one attended feature point
+    /// (`PolicyConfig::pose_attention`), whose logits are all the inner step adapts; the
+    /// prediction is fed to the action layers as in the scenes' policies.
+    pub pose_attention: bool,
+    /// The `end-point` loss's `hold_features` option.
+    pub hold_features: bool,
 }
 
 impl Default for Problem {
@@ -88,6 +94,8 @@ impl Default for Problem {
             null: false,
             pairwise: false,
             adapted: daml_nn::AdaptedParams::All,
+            pose_attention: false,
+            hold_features: false,
         }
     }
 }
@@ -256,7 +264,9 @@ pub fn placing_task(rng: &mut ChaCha8Rng, o: &Problem, colours: &[[f32; 3]]) -> 
     paint_all(&mut robot, &robot_at);
     let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
     let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
-    super::synthetic_task("placing".into(), human, robot, states, actions)
+    let mut task = super::synthetic_task("placing".into(), human, robot, states, actions);
+    task.robot.final_pose = goal.to_vec();
+    task
 }
 
 /// Three distinct palette colours for the placing analog.
@@ -328,7 +338,18 @@ pub fn config(o: &Problem) -> DamlConfig {
             soft_argmax_scale: Some(4.0),
             feature_gate: o.gate,
             soft_argmax_null: o.null,
-            adapted_params: o.adapted,
+            adapted_params: if o.pose_attention {
+                daml_nn::AdaptedParams::PoseAttention
+            } else {
+                o.adapted
+            },
+            pose_attention: o.pose_attention,
+            aux_poses: if o.pose_attention {
+                vec![daml_core::AuxPose::Final]
+            } else {
+                Vec::new()
+            },
+            pose_dim: 2,
             action_head: if o.mixture {
                 ActionHeadConfig::Mixture {
                     modes: 20,
@@ -345,6 +366,8 @@ pub fn config(o: &Problem) -> DamlConfig {
             name: o.loss.clone(),
             options: if o.pairwise {
                 serde_json::json!({ "pairwise_distances": true })
+            } else if o.hold_features {
+                serde_json::json!({ "hold_features": true })
             } else {
                 serde_json::Value::Null
             },
