@@ -137,6 +137,14 @@ pub struct PolicyConfig {
     /// valid).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub pose_attention: bool,
+    /// With `pose_attention`: the attended point is made from the feature points cut from
+    /// every gradient (`detach_all_levels`), so the pose losses train the pose heads and the
+    /// attention logits but not the conv layers. Not in the paper. Without it, the
+    /// auxiliary final-pose loss, read through an attention that starts uniform, made every
+    /// feature point of the placing videos stand still within 100-300 iterations (README,
+    /// issue 9, fourteenth session). Default false (left out of the serialised config).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub pose_attention_holds_points: bool,
 }
 
 /// The parameters DAML's inner step updates ([`PolicyConfig::adapted_params`]).
@@ -217,6 +225,7 @@ impl Default for PolicyConfig {
             soft_argmax_null: false,
             adapted_params: AdaptedParams::All,
             pose_attention: false,
+            pose_attention_holds_points: false,
         }
     }
 }
@@ -317,6 +326,9 @@ impl PolicyConfig {
         }
         if self.adapted_params == AdaptedParams::FeatureGate && !self.feature_gate {
             return bad("adapted_params = \"feature_gate\" needs feature_gate = true".into());
+        }
+        if self.pose_attention_holds_points && !self.pose_attention {
+            return bad("pose_attention_holds_points = true needs pose_attention = true".into());
         }
         if self.pose_attention && self.aux_poses.is_empty() {
             return bad("pose_attention = true needs an auxiliary pose head (aux_poses)".into());

@@ -19,7 +19,7 @@ pub use config::{
     RegressionLoss,
 };
 pub use frame_stats::{FrameSpec, FrameStatsBackend};
-pub use patches::{col2im_reference, im2col_reference, PatchBackend, PatchSpec};
+pub use patches::{col2im_reference, detach_all_levels, im2col_reference, PatchBackend, PatchSpec};
 pub use policy::{most_probable_sample, ConvPolicy};
 
 /// Errors of the policy network crate.

@@ -38,8 +38,10 @@ use burn_ndarray::{
     FloatNdArrayElement, IntNdArrayElement, NdArray, NdArrayTensor, QuantElement, SharedArray,
 };
 use burn_tensor::{
-    backend::Backend, ops::FloatTensor, ops::PadMode, DType, Slice, Tensor, TensorCreationOptions,
-    TensorData, TensorPrimitive,
+    backend::{AutodiffBackend, Backend},
+    ops::FloatTensor,
+    ops::PadMode,
+    DType, Slice, Tensor, TensorCreationOptions, TensorData, TensorPrimitive,
 };
 
 /// Geometry of an im2col over frames `[N, C, T, H, W]` with square kernel `k`, stride `s`
@@ -143,6 +145,19 @@ pub trait PatchBackend: crate::frame_stats::FrameStatsBackend {
             .into_primitive()
             .tensor()
     }
+
+    /// The tensor cut from the graph of every autodiff level that tracks it. `detach` cuts
+    /// only the outermost level: under `Autodiff<Autodiff<B>>` the values stay tracked one
+    /// level down, where the meta-gradient flows. A backend without autodiff has nothing to
+    /// cut.
+    fn detach_all_levels(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        tensor
+    }
+}
+
+/// [`PatchBackend::detach_all_levels`] on a tensor.
+pub fn detach_all_levels<B: PatchBackend, const D: usize>(t: Tensor<B, D>) -> Tensor<B, D> {
+    float(B::detach_all_levels(t.into_primitive().tensor()))
 }
 
 /// im2col on a tensor.
@@ -370,6 +385,12 @@ impl<B: PatchBackend> Backward<B, 1> for Col2ImBackward {
 }
 
 impl<B: PatchBackend, C: CheckpointStrategy> PatchBackend for Autodiff<B, C> {
+    fn detach_all_levels(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        <Self as AutodiffBackend>::from_inner(B::detach_all_levels(
+            <Self as AutodiffBackend>::inner(tensor),
+        ))
+    }
+
     fn im2col(frames: FloatTensor<Self>, spec: PatchSpec) -> FloatTensor<Self> {
         let out = B::im2col(frames.primitive.clone(), spec);
         match Im2ColBackward

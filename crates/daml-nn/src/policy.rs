@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::ops::{
     conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax, spatial_soft_argmax_null,
 };
-use crate::patches::PatchBackend;
+use crate::patches::{detach_all_levels, PatchBackend};
 use crate::{ActionHeadConfig, AdaptedParams, AuxPose, NnError, PolicyConfig, RegressionLoss};
 
 /// Lowest and highest log standard deviation of a mixture mode.
@@ -357,9 +357,14 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
         let attention = self
             .pose_attention
             .map(|i| activation::softmax(params.tensors()[i].clone(), 1));
-        let attended = attention
-            .clone()
-            .map(|w| attended_point(features.clone(), w));
+        let attended = attention.clone().map(|w| {
+            let points = if self.config.pose_attention_holds_points {
+                detach_all_levels(features.clone())
+            } else {
+                features.clone()
+            };
+            attended_point(points, w)
+        });
         let pose_input = attended.clone().unwrap_or_else(|| features.clone());
         let poses: Vec<Tensor<B, 3>> = self
             .poses

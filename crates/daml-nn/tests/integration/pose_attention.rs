@@ -82,3 +82,60 @@ fn adapting_only_the_attention_leaves_the_rest_to_meta_training() {
     .expect_err("an attention without a pose head must be refused");
     assert!(err.to_string().contains("aux_poses"), "{err}");
 }
+
+/// The conv layers' first weight gets a gradient from the final pose unless the attention
+/// holds the points; the attention logits get one either way. On two autodiff levels, as
+/// in meta-training: the holding must cut the level the meta-gradient flows at too.
+#[test]
+fn holding_the_points_keeps_the_pose_loss_out_of_the_conv_layers() {
+    use burn_autodiff::Autodiff;
+    use burn_tensor::Tensor;
+    type Inner = Autodiff<B>;
+    type Outer = Autodiff<Inner>;
+    for hold in [false, true] {
+        let p = ConvPolicy::new(PolicyConfig {
+            pose_attention_holds_points: hold,
+            ..config(AdaptedParams::PoseAttention)
+        })
+        .unwrap();
+        let device = Default::default();
+        let specs = p.specs();
+        let index = |name: &str| specs.iter().position(|s| s.name == name).unwrap();
+        let (logits, conv) = (index("pose.attention"), index("conv.0.weight"));
+        // Tracked at the inner level (the meta-gradient's), then lifted to the outer one.
+        let inner: ParamSet<Inner> = p.init_values(3).unwrap().to_param_set(&device);
+        let tracked: Vec<Tensor<Inner, 2>> = inner
+            .tensors()
+            .iter()
+            .map(|t| t.clone().require_grad())
+            .collect();
+        let outer = ParamSet::new(
+            specs.clone(),
+            tracked
+                .iter()
+                .map(|t| Tensor::<Outer, 2>::from_inner(t.clone()))
+                .collect(),
+        );
+        let pose = p.forward(&outer, &clip::<Outer>()).poses[0].clone();
+        let grads = pose.sum().inner().backward();
+        assert!(
+            tracked[logits].grad(&grads).is_some(),
+            "hold {hold}: logits"
+        );
+        let conv_grad = tracked[conv]
+            .grad(&grads)
+            .map(|g| g.abs().sum().into_scalar())
+            .unwrap_or(0.0);
+        if hold {
+            assert_eq!(
+                conv_grad, 0.0,
+                "the held points pass no gradient to the conv"
+            );
+        } else {
+            assert!(
+                conv_grad > 0.0,
+                "without holding, the pose reaches the conv"
+            );
+        }
+    }
+}

@@ -1,11 +1,10 @@
 //! Fixtures shared by the integration tests.
 
-use burn_ndarray::NdArray;
-use burn_tensor::{Tensor, TensorData};
+use burn_tensor::{backend::Backend, Tensor, TensorData};
 use daml_core::Observations;
 
 /// Two frames of an 8x8 RGB clip with a fixed pattern and a zero 2-D state.
-pub fn clip() -> Observations<NdArray<f32>> {
+pub fn clip<B: Backend>() -> Observations<B> {
     let device = Default::default();
     let data: Vec<f32> = (0..2 * 3 * 64)
         .map(|i| ((i * 37) % 11) as f32 / 11.0)
