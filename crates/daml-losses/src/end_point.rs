@@ -156,12 +156,10 @@ impl EndPointLoss {
                     .into(),
             )
         })?;
-        let [n, t, _] = input.features.dims();
-        let [r, c] = weights.dims();
-        let points = input.features.clone().detach().reshape([n, t, 2, c]);
-        Ok((points * weights.reshape([r, 1, 1, c]))
-            .sum_dim(3)
-            .reshape([n, t, 2]))
+        Ok(daml_nn::attended_point(
+            input.features.clone().detach(),
+            weights,
+        ))
     }
 
     /// The mean squared distance `s^2 [N]` of the feature points `[N, T, 2C]` from each

@@ -74,7 +74,7 @@ pub struct ConvPolicy {
 
 /// The point `sum_c w_c (x_c, y_c)` of feature points `[N, T, 2C]` laid out
 /// `[x_1..x_C, y_1..y_C]`, with weights `[R, C]` (`R` = 1 or `N`): `[N, T, 2]`.
-fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>) -> Tensor<B, 3> {
+pub fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>) -> Tensor<B, 3> {
     let [n, t, f] = features.dims();
     let [r, c] = weights.dims();
     let weights = weights.reshape([r, 1, c]);

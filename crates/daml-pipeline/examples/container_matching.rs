@@ -23,7 +23,7 @@
 //! ```text
 //! cargo run --release -p daml-pipeline --example container_matching -- DATA_DIR \
 //!     [iterations=3000] [every=250] [batch=32] [lr=0.001] [seed=0] [filters=16] \
-//!     [strides=2,2,1] [human=last|none|robot] [hidden=100] [hue=0] [head=mlp|shared] \
+//!     [strides=2,2,1] [human=last|none|robot] [hidden=100] [hue=0] [head=mlp|shared|end-point] \
 //!     [train_tasks=N]
 //! ```
 //!
@@ -33,7 +33,9 @@
 //! training objects names which target.
 //!
 //! `head=shared` replaces the MLP on all feature points with one rule applied to every
-//! channel (see [`Matcher`]).
+//! channel (see [`Matcher`]); `head=end-point` is that rule with the channels scored by their
+//! offsets from where the human video's motion ended (it also reads the human demo's first
+//! frame): the `end-point` adaptation loss's relational rule under direct supervision.
 //!
 //! `train_tasks=N` keeps the first N training tasks (a multiple of 3 keeps whole
 //! role-rotation groups): how validation accuracy grows with the number of training objects.
@@ -83,7 +85,7 @@ struct Settings {
     human: HumanFrame,
     hidden: usize,
     hue: f32,
-    shared: bool,
+    head: Head,
     train_tasks: Option<usize>,
 }
 
@@ -105,7 +107,7 @@ fn settings() -> Result<Settings> {
         human: HumanFrame::Last,
         hidden: 100,
         hue: 0.0,
-        shared: false,
+        head: Head::Mlp,
         train_tasks: None,
     };
     for arg in args {
@@ -124,10 +126,11 @@ fn settings() -> Result<Settings> {
             "hue" => s.hue = v.parse().with_context(bad)?,
             "train_tasks" => s.train_tasks = Some(v.parse().with_context(bad)?),
             "head" => {
-                s.shared = match v {
-                    "mlp" => false,
-                    "shared" => true,
-                    _ => bail!("head must be mlp or shared, not '{v}'"),
+                s.head = match v {
+                    "mlp" => Head::Mlp,
+                    "shared" => Head::Shared,
+                    "end-point" => Head::EndPoint,
+                    _ => bail!("head must be mlp, shared or end-point, not '{v}'"),
                 }
             }
             "strides" => {
@@ -149,6 +152,17 @@ fn settings() -> Result<Settings> {
         }
     }
     Ok(s)
+}
+
+/// The probe's head (see [`Matcher`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Head {
+    /// An MLP on both frames' feature points.
+    Mlp,
+    /// One rule for every channel, offsets from a learned reference point.
+    Shared,
+    /// One rule for every channel, offsets from the human video's motion-weighted end point.
+    EndPoint,
 }
 
 /// What stands in the probe's place of the human demo's last frame.
@@ -203,9 +217,24 @@ fn recolour(frame: &[f32], [c, h, w]: [usize; 3], dh: f32) -> Vec<f32> {
 struct TaskFrames {
     /// Robot demos' first frames and their target slots.
     robot: Vec<(Vec<f32>, usize)>,
-    /// Human demos' last frames (`human=robot`: the robot demos' last frames, in the order
-    /// of `robot`).
-    human: Vec<Vec<f32>>,
+    /// Human demos' first and last frames (`human=robot`: the robot demos', in the order of
+    /// `robot`).
+    human: Vec<HumanPair>,
+}
+
+/// A human demo's first and last frame.
+struct HumanPair {
+    first: Vec<f32>,
+    last: Vec<f32>,
+}
+
+impl HumanPair {
+    fn of(demo: &Demo) -> Self {
+        HumanPair {
+            first: frame(demo, 0),
+            last: frame(demo, demo.len() - 1),
+        }
+    }
 }
 
 fn load(dataset: &Dataset, split: Split, source: HumanFrame) -> Result<Vec<TaskFrames>> {
@@ -217,13 +246,13 @@ fn load(dataset: &Dataset, split: Split, source: HumanFrame) -> Result<Vec<TaskF
             let d = dataset.demo(i)?.to_demo();
             robot.push((frame(&d, 0), slot(&d)?));
             if source == HumanFrame::Robot {
-                human.push(frame(&d, d.len() - 1));
+                human.push(HumanPair::of(&d));
             }
         }
         if source != HumanFrame::Robot {
             for &(_, i) in &t.human {
                 let d = dataset.demo(i)?.to_demo();
-                human.push(frame(&d, d.len() - 1));
+                human.push(HumanPair::of(&d));
             }
         }
         if !robot.is_empty() && !human.is_empty() {
@@ -233,7 +262,7 @@ fn load(dataset: &Dataset, split: Split, source: HumanFrame) -> Result<Vec<TaskF
     Ok(tasks)
 }
 
-/// Encoder, then one of two heads to three slot logits:
+/// Encoder, then one of three heads to three slot logits:
 /// * `mlp`: an MLP on both frames' feature points (each channel with weights of its own);
 /// * `shared`: the same small MLP on each channel `c` (its points in both frames and its
 ///   human point's offset from a learned reference point `sum_d softmax(v)_d f_d` of the
@@ -241,28 +270,49 @@ fn load(dataset: &Dataset, split: Split, source: HumanFrame) -> Result<Vec<TaskF
 ///   channels' robot points into one predicted point, and a linear map of that point gives
 ///   the slot logits. This is the feature gate's way of choosing: a channel chosen by how
 ///   its own trajectory relates to the others', with one rule for every channel.
+/// * `end-point`: the `shared` head with the reference point taken from the human video's
+///   motion instead of learned: `sum_d softmax(k m_d)_d f_d` over the last frame's points,
+///   `m_d` the squared motion of channel `d` from the video's first frame to its last and
+///   `k` a learned sharpness. The reference is where what moved ended (the item, in the
+///   target container), and a channel is scored by its offset from it: the relational rule
+///   of the `end-point` adaptation loss, under direct supervision.
 #[derive(Module, Debug)]
 struct Matcher<B: PatchBackend> {
     encoder: Encoder<B>,
-    /// `mlp` head: hidden layers, then `out`; `shared` head: the per-channel MLP.
+    /// `mlp` head: hidden layers, then `out`; the other heads: the per-channel MLP.
     hidden: Vec<Linear<B>>,
     out: Linear<B>,
     /// `shared` head: the reference logits `[C]`.
     reference: Option<Param<Tensor<B, 1>>>,
+    /// `end-point` head: the log of the motion weights' sharpness `k`, `[1]`.
+    log_sharpness: Option<Param<Tensor<B, 1>>>,
 }
 
-/// Inputs of the shared head per channel: the human point, the robot point, the human
+/// Inputs of the per-channel heads per channel: the human point, the robot point, the human
 /// point's offset from the reference.
 const SHARED_INPUTS: usize = 6;
 
+/// The `end-point` head's starting sharpness (feature points span [-1, 1]; a channel that
+/// moves by 0.5 gets a logit of 5).
+const START_SHARPNESS: f32 = 20.0;
+
+/// A training or probe example: a human demo's first and last frame (or their stand-ins), a
+/// robot demo's first frame, and the robot's target slot.
+#[derive(Clone, Copy)]
+struct Example<'a> {
+    first: &'a [f32],
+    last: &'a [f32],
+    robot: &'a [f32],
+    slot: usize,
+}
+
 impl<B: PatchBackend> Matcher<B> {
-    fn new(policy: &PolicyConfig, hidden: usize, shared: bool, device: &B::Device) -> Self {
+    fn new(policy: &PolicyConfig, hidden: usize, head: Head, device: &B::Device) -> Self {
         let f = policy.feature_dim();
-        // shared: per channel, inputs -> hidden -> a score; the slot from the chosen 2-D point.
-        let (input, last, out_in) = if shared {
-            (SHARED_INPUTS, 1, 2)
-        } else {
-            (2 * f, hidden, hidden)
+        // per channel: inputs -> hidden -> a score; the slot from the chosen 2-D point.
+        let (input, last, out_in) = match head {
+            Head::Mlp => (2 * f, hidden, hidden),
+            Head::Shared | Head::EndPoint => (SHARED_INPUTS, 1, 2),
         };
         Matcher {
             encoder: Encoder::new(policy, device),
@@ -271,72 +321,107 @@ impl<B: PatchBackend> Matcher<B> {
                 LinearConfig::new(hidden, last).init(device),
             ],
             out: LinearConfig::new(out_in, 3).init(device),
-            reference: shared.then(|| Param::from_tensor(Tensor::zeros([f / 2], device))),
+            reference: (head == Head::Shared)
+                .then(|| Param::from_tensor(Tensor::zeros([f / 2], device))),
+            log_sharpness: (head == Head::EndPoint)
+                .then(|| Param::from_tensor(Tensor::from_floats([START_SHARPNESS.ln()], device))),
         }
     }
 
-    /// Slot logits `[N, 3]` from human and robot frames `[N, 3, H, W]` each.
-    fn forward(&self, human: Tensor<B, 4>, robot: Tensor<B, 4>) -> Tensor<B, 2> {
-        let [n, c, h, w] = human.dims();
-        let both = Tensor::cat(vec![human, robot], 0).reshape([2 * n, 1, c, h, w]);
-        let points = self.encoder.forward(both, None); // [2N, 1, F]
+    /// Feature points `[K * N, F]` of K stacks of frames `[N, 3, H, W]`.
+    fn points(&self, frames: Vec<Tensor<B, 4>>) -> Vec<Tensor<B, 2>> {
+        let k = frames.len();
+        let [n, c, h, w] = frames[0].dims();
+        let all = Tensor::cat(frames, 0).reshape([k * n, 1, c, h, w]);
+        let points = self.encoder.forward(all, None); // [KN, 1, F]
         let f = points.dims()[2];
-        let points = points.reshape([2 * n, f]);
-        let human = points.clone().narrow(0, 0, n);
-        let robot = points.narrow(0, n, n);
-        match &self.reference {
-            None => {
+        let points = points.reshape([k * n, f]);
+        (0..k).map(|i| points.clone().narrow(0, i * n, n)).collect()
+    }
+
+    /// Slot logits `[N, 3]` from the human demo's first and last frames and the robot's
+    /// first frame `[N, 3, H, W]` each (the first frame is read by the `end-point` head
+    /// only).
+    fn forward(
+        &self,
+        first: Tensor<B, 4>,
+        last: Tensor<B, 4>,
+        robot: Tensor<B, 4>,
+    ) -> Tensor<B, 2> {
+        let n = last.dims()[0];
+        let (first, human, robot) = if self.log_sharpness.is_some() {
+            let mut p = self.points(vec![first, last, robot]).into_iter();
+            let first = p.next();
+            (first, p.next().expect("human"), p.next().expect("robot"))
+        } else {
+            let mut p = self.points(vec![last, robot]).into_iter();
+            (None, p.next().expect("human"), p.next().expect("robot"))
+        };
+        let f = human.dims()[1];
+        let k = f / 2;
+        // [N, 2C] laid out (x_1..x_C, y_1..y_C) -> [N, C, 2]
+        let per_channel = |p: Tensor<B, 2>| p.reshape([n, 2, k]).swap_dims(1, 2);
+        let hp = per_channel(human.clone());
+        let weights = match (&self.reference, &self.log_sharpness, first) {
+            (Some(v), _, _) => activation::softmax(v.val().reshape([1, k]), 1).reshape([1, k, 1]),
+            (None, Some(log_k), Some(first)) => {
+                let motion = (hp.clone() - per_channel(first))
+                    .powf_scalar(2.0)
+                    .sum_dim(2);
+                activation::softmax(motion * log_k.val().exp().reshape([1, 1, 1]), 1)
+            }
+            _ => {
                 let mut z = Tensor::cat(vec![human, robot], 1);
                 for layer in &self.hidden {
                     z = activation::relu(layer.forward(z));
                 }
-                self.out.forward(z)
+                return self.out.forward(z);
             }
-            Some(v) => {
-                let k = f / 2;
-                // [N, 2C] laid out (x_1..x_C, y_1..y_C) -> [N, C, 2]
-                let per_channel = |p: Tensor<B, 2>| p.reshape([n, 2, k]).swap_dims(1, 2);
-                let (hp, rp) = (per_channel(human), per_channel(robot));
-                let weights = activation::softmax(v.val().reshape([1, k]), 1).reshape([1, k, 1]);
-                let reference = (hp.clone() * weights).sum_dim(1); // [N, 1, 2]
-                let offsets = hp.clone() - reference;
-                let mut z = Tensor::cat(vec![hp, rp.clone(), offsets], 2); // [N, C, 6]
-                for (i, layer) in self.hidden.iter().enumerate() {
-                    z = layer.forward(z);
-                    if i + 1 < self.hidden.len() {
-                        z = activation::relu(z);
-                    }
-                }
-                let attention = activation::softmax(z, 1); // [N, C, 1]
-                let point = (rp * attention).sum_dim(1).reshape([n, 2]);
-                self.out.forward(point)
+        };
+        let rp = per_channel(robot);
+        let reference = (hp.clone() * weights).sum_dim(1); // [N, 1, 2]
+        let offsets = hp.clone() - reference;
+        let mut z = Tensor::cat(vec![hp, rp.clone(), offsets], 2); // [N, C, 6]
+        for (i, layer) in self.hidden.iter().enumerate() {
+            z = layer.forward(z);
+            if i + 1 < self.hidden.len() {
+                z = activation::relu(z);
             }
         }
+        let attention = activation::softmax(z, 1); // [N, C, 1]
+        let point = (rp * attention).sum_dim(1).reshape([n, 2]);
+        self.out.forward(point)
     }
 }
 
-/// A batch of (human frame, robot frame, slot) as tensors.
-fn tensors<B: Backend>(
-    pairs: &[(&[f32], &[f32], usize)],
+/// A batch of examples as tensors: first, last and robot frames, and the slots.
+fn tensors<'a, B: Backend>(
+    examples: &[Example<'a>],
     shape: [usize; 3],
     device: &B::Device,
-) -> (Tensor<B, 4>, Tensor<B, 4>, Tensor<B, 1, Int>) {
-    let n = pairs.len();
+) -> (Tensor<B, 4>, Tensor<B, 4>, Tensor<B, 4>, Tensor<B, 1, Int>) {
+    let n = examples.len();
     let [c, h, w] = shape;
-    let human: Vec<f32> = pairs.iter().flat_map(|p| p.0.iter().copied()).collect();
-    let robot: Vec<f32> = pairs.iter().flat_map(|p| p.1.iter().copied()).collect();
-    let slots: Vec<i64> = pairs.iter().map(|p| p.2 as i64).collect();
+    let stack = |part: fn(&Example<'a>) -> &'a [f32]| {
+        let data: Vec<f32> = examples
+            .iter()
+            .flat_map(|e| part(e).iter().copied())
+            .collect();
+        Tensor::from_data(TensorData::new(data, [n, c, h, w]), device)
+    };
+    let slots: Vec<i64> = examples.iter().map(|e| e.slot as i64).collect();
     (
-        Tensor::from_data(TensorData::new(human, [n, c, h, w]), device),
-        Tensor::from_data(TensorData::new(robot, [n, c, h, w]), device),
+        stack(|e| e.first),
+        stack(|e| e.last),
+        stack(|e| e.robot),
         Tensor::from_data(TensorData::new(slots, [n]), device),
     )
 }
 
 /// Every (robot demo, human demo) pair of each task, the human demo taken from task
 /// `(i + shift) % n` (shift 0: the task's own); with `skip_same`, the pairs of a robot
-/// demo with its own last frame (`human=robot`) are left out.
-fn all_pairs(tasks: &[TaskFrames], shift: usize, skip_same: bool) -> Vec<(&[f32], &[f32], usize)> {
+/// demo with its own frames (`human=robot`) are left out.
+fn all_pairs(tasks: &[TaskFrames], shift: usize, skip_same: bool) -> Vec<Example<'_>> {
     let n = tasks.len();
     let mut pairs = Vec::new();
     for (i, t) in tasks.iter().enumerate() {
@@ -344,7 +429,12 @@ fn all_pairs(tasks: &[TaskFrames], shift: usize, skip_same: bool) -> Vec<(&[f32]
         for (k, (r, slot)) in t.robot.iter().enumerate() {
             for (j, h) in other.human.iter().enumerate() {
                 if !(skip_same && shift == 0 && j == k) {
-                    pairs.push((h.as_slice(), r.as_slice(), *slot));
+                    pairs.push(Example {
+                        first: &h.first,
+                        last: &h.last,
+                        robot: r,
+                        slot: *slot,
+                    });
                 }
             }
         }
@@ -352,31 +442,44 @@ fn all_pairs(tasks: &[TaskFrames], shift: usize, skip_same: bool) -> Vec<(&[f32]
     pairs
 }
 
-/// Share of pairs whose predicted slot is the robot's target slot.
+/// Share of examples whose predicted slot is the robot's target slot.
 fn accuracy(
     model: &Matcher<Inner>,
-    pairs: &[(&[f32], &[f32], usize)],
+    examples: &[Example],
     shape: [usize; 3],
     blank: &[f32],
     human: HumanFrame,
 ) -> f64 {
     let device = Default::default();
     let mut right = 0usize;
-    for chunk in pairs.chunks(64) {
-        let chunk: Vec<_> = chunk
+    for chunk in examples.chunks(64) {
+        let chunk: Vec<Example> = chunk
             .iter()
-            .map(|&(h, r, s)| (if human == HumanFrame::None { blank } else { h }, r, s))
+            .map(|&e| {
+                if human == HumanFrame::None {
+                    Example {
+                        first: blank,
+                        last: blank,
+                        ..e
+                    }
+                } else {
+                    e
+                }
+            })
             .collect();
-        let (h, r, _) = tensors::<Inner>(&chunk, shape, &device);
-        let pred = model.forward(h, r).argmax(1).reshape([chunk.len()]);
+        let (first, last, robot, _) = tensors::<Inner>(&chunk, shape, &device);
+        let pred = model
+            .forward(first, last, robot)
+            .argmax(1)
+            .reshape([chunk.len()]);
         let pred: Vec<i64> = pred.into_data().to_vec().expect("int predictions");
         right += pred
             .iter()
             .zip(&chunk)
-            .filter(|(p, c)| **p == c.2 as i64)
+            .filter(|(p, e)| **p == e.slot as i64)
             .count();
     }
-    right as f64 / pairs.len().max(1) as f64
+    right as f64 / examples.len().max(1) as f64
 }
 
 fn main() -> Result<()> {
@@ -438,7 +541,7 @@ fn main() -> Result<()> {
     policy.validate()?;
     let device = Default::default();
     Train::seed(&device, s.seed);
-    let mut model = Matcher::<Train>::new(&policy, s.hidden, s.shared, &device);
+    let mut model = Matcher::<Train>::new(&policy, s.hidden, s.head, &device);
     let mut optim = AdamConfig::new().init();
     let loss_fn = CrossEntropyLossConfig::new().init(&device);
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
@@ -455,18 +558,22 @@ fn main() -> Result<()> {
     let started = Instant::now();
     let mut running = 0.0f64;
     for it in 1..=s.iterations {
-        let owned: Vec<(Vec<f32>, Vec<f32>, usize)> = (0..s.batch)
+        let owned: Vec<([Vec<f32>; 3], usize)> = (0..s.batch)
             .map(|_| {
                 let t = &train[rng.random_range(0..train.len())];
                 let k = rng.random_range(0..t.robot.len());
                 let (r, slot) = &t.robot[k];
-                let h = match s.human {
-                    HumanFrame::Last => &t.human[rng.random_range(0..t.human.len())],
-                    HumanFrame::None => &blank,
+                let (first, last) = match s.human {
+                    HumanFrame::Last => {
+                        let h = &t.human[rng.random_range(0..t.human.len())];
+                        (&h.first, &h.last)
+                    }
+                    HumanFrame::None => (&blank, &blank),
                     // Another robot demo of the task: one of the other n - 1.
                     HumanFrame::Robot => {
                         let n = t.human.len();
-                        &t.human[(k + 1 + rng.random_range(0..n - 1)) % n]
+                        let h = &t.human[(k + 1 + rng.random_range(0..n - 1)) % n];
+                        (&h.first, &h.last)
                     }
                 };
                 let dh = if s.hue > 0.0 {
@@ -474,15 +581,20 @@ fn main() -> Result<()> {
                 } else {
                     0.0
                 };
-                (recolour(h, shape, dh), recolour(r, shape, dh), *slot)
+                ([first, last, r].map(|f| recolour(f, shape, dh)), *slot)
             })
             .collect();
-        let batch: Vec<(&[f32], &[f32], usize)> = owned
+        let batch: Vec<Example> = owned
             .iter()
-            .map(|(h, r, slot)| (h.as_slice(), r.as_slice(), *slot))
+            .map(|([first, last, robot], slot)| Example {
+                first,
+                last,
+                robot,
+                slot: *slot,
+            })
             .collect();
-        let (h, r, slots) = tensors::<Train>(&batch, shape, &device);
-        let loss = loss_fn.forward(model.forward(h, r), slots);
+        let (first, last, robot, slots) = tensors::<Train>(&batch, shape, &device);
+        let loss = loss_fn.forward(model.forward(first, last, robot), slots);
         running = 0.98 * running + 0.02 * loss.clone().into_scalar().elem::<f64>();
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(s.lr, model, grads);
