@@ -65,11 +65,15 @@ fn motion(points: &Tensor<B, 3>) -> Tensor<B, 1> {
     (last - first).powi_scalar(2).sum_dim(0).reshape([c])
 }
 
-/// The motion-weighted end point `[2, 1]` (weights `softmax(k m / s^2)`).
-fn end_point(points: &Tensor<B, 3>, spread: f32, sharpness: f32) -> Tensor<B, 2> {
+/// The end point's weights `softmax(k m / s^2)` `[C]` from the squared motion `m` `[C]`.
+fn motion_weights(motion: Tensor<B, 1>, spread: f32, sharpness: f32) -> Tensor<B, 1> {
+    activation::softmax(motion.mul_scalar(sharpness / spread), 0)
+}
+
+/// The motion-weighted end point `[2, 1]`: the last frame's points under `weights` `[C]`.
+fn end_point(points: &Tensor<B, 3>, weights: Tensor<B, 1>) -> Tensor<B, 2> {
     let [t, _, c] = points.dims();
     let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
-    let weights = activation::softmax(motion(points).mul_scalar(sharpness / spread), 0);
     (last * weights.reshape([1, c])).sum_dim(1)
 }
 
@@ -88,11 +92,12 @@ fn spread(points: &Tensor<B, 3>) -> f32 {
 /// whose last point is nearest the end point.
 fn end_channel(points: &Tensor<B, 3>, sharpness: f32) -> Result<usize> {
     let [t, _, c] = points.dims();
-    let m: Vec<f32> = motion(points).into_data().to_vec()?;
+    let motion = motion(points);
+    let m: Vec<f32> = motion.clone().into_data().to_vec()?;
     let mut sorted = m.clone();
     sorted.sort_by(f32::total_cmp);
     let median = sorted[c / 2];
-    let end = end_point(points, spread(points), sharpness);
+    let end = end_point(points, motion_weights(motion, spread(points), sharpness));
     let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
     let d: Vec<f32> = (last - end)
         .powi_scalar(2)
@@ -167,12 +172,11 @@ fn main() -> Result<()> {
         let points = video_points(&learner, &theta, &demo.frames, state_dim);
         let c = points.dims()[2];
         let spread = spread(&points);
-        let motion = motion(&points) / spread;
-        let mut m: Vec<f32> = motion.clone().into_data().to_vec()?;
-        let top: f32 = activation::softmax(motion.mul_scalar(sharpness), 0)
-            .max()
-            .into_scalar();
-        let end = end_point(&points, spread, sharpness).reshape([1, 2, 1]);
+        let motion = motion(&points);
+        let mut m: Vec<f32> = (motion.clone() / spread).into_data().to_vec()?;
+        let weights = motion_weights(motion, spread, sharpness);
+        let top: f32 = weights.clone().max().into_scalar();
+        let end = end_point(&points, weights).reshape([1, 2, 1]);
         let uniform = points.mean_dim(2); // [T, 2, 1]
         let loss: f32 = (uniform - end)
             .powi_scalar(2)
