@@ -7,7 +7,9 @@
 //! after. The tables' markdown is gathered in `OUT/all.md` (written atomically when the
 //! last one is done).
 //!
-//! Adding a table is one line in [`TABLES`].
+//! Adding a table is one line in [`TABLES`]. That every table ships the presets `all` is
+//! run with (`smoke`, `cpu`, `paper`) is tested in `daml-integration-tests`
+//! (`every_preset_starts.rs`).
 
 use std::path::{Path, PathBuf};
 
@@ -15,8 +17,8 @@ use anyhow::Context;
 use clap::Args;
 use daml_runner::{Experiment, ExperimentConfig};
 
-use crate::backend::BackendKind;
 use crate::run_cmd::{table_markdown, TableArgs};
+use paper_repro::backend::BackendKind;
 
 /// Arguments of `paper_repro all`.
 #[derive(Debug, Args)]
@@ -101,23 +103,4 @@ pub fn run_all(a: AllArgs) -> anyhow::Result<()> {
 fn write_summary(path: &Path, text: &str) -> anyhow::Result<()> {
     daml_data::hash::write_atomic(path, text.as_bytes())
         .with_context(|| format!("writing {}", path.display()))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// `all --preset P` works for the presets every table ships, and refuses one that a
-    /// table lacks before anything runs.
-    #[test]
-    fn every_table_has_the_shared_presets() {
-        for preset in ["smoke", "cpu", "paper"] {
-            for t in TABLES {
-                (t.check)(preset).unwrap_or_else(|e| panic!("{} {preset}: {e:#}", t.id));
-            }
-        }
-        assert!(TABLES.iter().any(|t| (t.check)("no-such-preset").is_err()));
-        let ids: Vec<&str> = TABLES.iter().map(|t| t.id).collect();
-        assert_eq!(ids, ["table1", "table2", "sawyer", "table3"]);
-    }
 }

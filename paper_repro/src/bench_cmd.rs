@@ -8,7 +8,7 @@ use daml_core::MetaLearner;
 use daml_learners::{Daml, DamlConfig};
 use daml_nn::PatchBackend;
 
-use crate::backend::{BackendKind, OnBackend};
+use paper_repro::backend::{BackendKind, OnBackend};
 
 /// Arguments of `paper_repro bench`.
 #[derive(Debug, clap::Args)]

@@ -16,7 +16,7 @@ use daml_pipeline::{
 use daml_runner::{Experiment, ExperimentConfig, RunOptions};
 use table1::Table1Config;
 
-use crate::backend::{BackendKind, OnBackend};
+use paper_repro::backend::{BackendKind, OnBackend};
 
 /// Size presets of `train` (the settings of Table 1's presets for a scene).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -7,7 +7,7 @@
 //! mirrored one (identification; chance 50 %).
 //!
 //! ```text
-//! cargo run -p daml-learners --example which_object -- [iterations] [key=value ...]
+//! cargo run -p daml-learners --features diagnostics --example which_object -- [iterations] [key=value ...]
 //! ```
 //! keys: `loss` (temporal|linear), `alpha` (inner step size), `steps` (inner steps),
 //! `filters`, `size`, `every`, `seed`, `gate` (0|1: `PolicyConfig::feature_gate`),

@@ -25,7 +25,7 @@ pub use baselines::learner::{BaselineAdamConfig, BaselineState};
 pub use daml::{AdaptedDaml, Daml, DamlConfig, DamlState, LossSelection, MetaGradients};
 pub use registry::{
     build_daml, builtin_learners, fit_policy, policy_shapes, register_builtin, LearnerConstructor,
-    LearnerSpec,
+    LearnerSpec, BUILTIN_LEARNERS,
 };
 
 use burn_autodiff::Autodiff;

@@ -48,6 +48,25 @@ impl<B: burn_tensor::backend::Backend> LearnerSpec<'_, B> {
 pub type LearnerConstructor<B> =
     fn(&LearnerSpec<'_, B>) -> Result<Box<dyn MetaLearner>, LearnerError>;
 
+/// The built-in learners' names and descriptions, in registration order: what
+/// [`builtin_learners`] registers, readable without naming a backend. Code that only needs
+/// the names (a config check) reads them here, because building the registry instantiates
+/// every learner for its backend, the whole training stack, in the crate that asks.
+pub const BUILTIN_LEARNERS: [(&str, &str); 3] = [
+    (
+        "daml",
+        "domain-adaptive meta-learning: MAML with a learned adaptation loss on the human video, exact second order",
+    ),
+    (
+        "contextual",
+        "Table 1 baseline: feedforward on the robot observation and the human demo's final image (3 x 100 FC)",
+    ),
+    (
+        "da-lstm",
+        "Table 1 baseline: an LSTM (512 units) reads the human video, then acts from the robot observation",
+    ),
+];
+
 /// The built-in learners: `daml`, `contextual` and `da-lstm`.
 pub fn builtin_learners<B: PatchBackend>() -> Registry<LearnerConstructor<B>> {
     let mut r = Registry::new("learner");
@@ -55,26 +74,15 @@ pub fn builtin_learners<B: PatchBackend>() -> Registry<LearnerConstructor<B>> {
     r
 }
 
-/// Registers the built-in learners, one line each.
+/// Registers the built-in learners: each one's row in [`BUILTIN_LEARNERS`] with its
+/// constructor here, in the same order.
 pub fn register_builtin<B: PatchBackend>(r: &mut Registry<LearnerConstructor<B>>) {
-    r.register(
-        "daml",
-        "domain-adaptive meta-learning: MAML with a learned adaptation loss on the human video, exact second order",
-        build_daml::<B>,
-    )
-    .expect("built-in learner names are distinct");
-    r.register(
-        "contextual",
-        "Table 1 baseline: feedforward on the robot observation and the human demo's final image (3 x 100 FC)",
-        build_contextual::<B>,
-    )
-    .expect("built-in learner names are distinct");
-    r.register(
-        "da-lstm",
-        "Table 1 baseline: an LSTM (512 units) reads the human video, then acts from the robot observation",
-        build_da_lstm::<B>,
-    )
-    .expect("built-in learner names are distinct");
+    let constructors: [LearnerConstructor<B>; BUILTIN_LEARNERS.len()] =
+        [build_daml::<B>, build_contextual::<B>, build_da_lstm::<B>];
+    for ((name, description), build) in BUILTIN_LEARNERS.into_iter().zip(constructors) {
+        r.register(name, description, build)
+            .expect("built-in learner names are distinct");
+    }
 }
 
 /// Builds DAML from its options (a [`DamlConfig`], the `daml` table of a run config).

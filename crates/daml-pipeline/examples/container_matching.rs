@@ -21,7 +21,7 @@
 //! reads the video falls to chance or below), and on training tasks.
 //!
 //! ```text
-//! cargo run --release -p daml-pipeline --example container_matching -- DATA_DIR \
+//! cargo run --release -p daml-pipeline --features diagnostics --example container_matching -- DATA_DIR \
 //!     [iterations=3000] [every=250] [batch=32] [lr=0.001] [seed=0] [filters=16] \
 //!     [strides=2,2,1] [human=last|none|robot] [hidden=100] [hue=0] [head=mlp|shared|end-point] \
 //!     [train_tasks=N]

@@ -22,7 +22,7 @@
 //! two robot demos of one task agree.
 //!
 //! ```text
-//! cargo run --release -p daml-pipeline --example video_points -- RUN_DIR DATA_DIR \
+//! cargo run --release -p daml-pipeline --features diagnostics --example video_points -- RUN_DIR DATA_DIR \
 //!     [checkpoint=checkpoint|best|init] [videos=12] [sharpness=20] [robot=5]
 //! ```
 

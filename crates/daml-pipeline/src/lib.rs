@@ -36,14 +36,14 @@ pub use eval::{
     EvalConfig, EvalSummary,
 };
 pub use train::{
-    build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint,
+    build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint, read_metrics,
     read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord, ModelSelection,
     RolloutScore, RolloutValidation, TrainConfig, TrainReport,
 };
 
 /// The learner registry's types, re-exported: [`train`] and [`evaluate`] take a
 /// `Registry<LearnerConstructor<B>>` (start from [`builtin_learners`] and register your own).
-pub use daml_learners::{builtin_learners, LearnerConstructor, LearnerSpec};
+pub use daml_learners::{builtin_learners, LearnerConstructor, LearnerSpec, BUILTIN_LEARNERS};
 
 /// The CPU backend pipeline runs use by default (DAML wraps it in two autodiff layers).
 /// [`train`] and [`evaluate`] are generic over any `daml_nn::PatchBackend`.

@@ -50,7 +50,7 @@ use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::{
     build_learner, builtin_learners, read_run_config, CpuBackend, EvalConfig, LearnerConstructor,
-    TrainConfig,
+    TrainConfig, BUILTIN_LEARNERS,
 };
 use daml_render::Resolution;
 use daml_sim::{SceneKind, SimConfig, SimSource, SimSourceConfig, TrainingTasks};
@@ -451,7 +451,8 @@ impl<E: Experiment> ExperimentConfig<E> {
     /// Resolves every cell's settings, with the built-in learners as the implemented ones
     /// (errors name the preset and the section).
     pub fn plan(&self, origin: &str) -> Result<Vec<CellPlan>> {
-        self.plan_with(origin, &builtin_learners::<CpuBackend>().names())
+        let learners: Vec<&str> = BUILTIN_LEARNERS.iter().map(|(name, _)| *name).collect();
+        self.plan_with(origin, &learners)
     }
 
     /// Resolves every cell's settings; rows whose learner is in `learners` are implemented.

@@ -98,3 +98,25 @@ fn every_sawyer_cell_of_every_preset_takes_a_step() {
 fn every_table3_cell_of_every_preset_takes_a_step() {
     every_cell_of::<table3::Table3Experiment>();
 }
+
+/// The presets of `paper_repro all --preset P` (smoke, cpu, paper) are shipped by every
+/// table, so `all` with any of them plans every table (each preset's plan is checked above).
+#[test]
+fn every_table_ships_the_presets_that_all_runs() {
+    fn presets<E: Experiment>() -> (&'static str, Vec<&'static str>) {
+        (E::ID, E::PRESETS.iter().map(|(name, _)| *name).collect())
+    }
+    for (id, names) in [
+        presets::<table1::Table1Experiment>(),
+        presets::<table2::Table2Experiment>(),
+        presets::<sawyer::SawyerExperiment>(),
+        presets::<table3::Table3Experiment>(),
+    ] {
+        for preset in ["smoke", "cpu", "paper"] {
+            assert!(
+                names.contains(&preset),
+                "{id} lacks preset {preset}: {names:?}"
+            );
+        }
+    }
+}

@@ -13,5 +13,6 @@ mod sawyer_smoke;
 mod table1_smoke;
 mod table2_smoke;
 mod table3_smoke;
+mod training_runs;
 mod user_learner_table1;
 mod user_loss_table1;

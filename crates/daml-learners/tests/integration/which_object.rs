@@ -23,7 +23,7 @@ fn adaptation_on_the_video_identifies_the_target_object() {
     // rounding: the same code with three layer norms that agree to 1e-15 in f64 (burn's
     // reductions, the fused ops with f32 sums, the fused ops with f64 sums) reached 97 %,
     // 78 % and 61 % at iteration 1,000, and the last one 84 % at 1,500 and 98 % at 1,750
-    // (`cargo run -p daml-learners --example which_object -- 2000 every=250`). So the test
+    // (`cargo run -p daml-learners --features diagnostics --example which_object -- 2000 every=250`). So the test
     // meta-trains in rounds of 250 iterations, up to 2,000, and stops at the first round
     // that identifies.
     let identifies = |m: &Measure| {

@@ -1,0 +1,13 @@
+//! The parts of the `paper_repro` binary that are not commands: the backend a command runs
+//! on (`--backend`, [`backend`]) and the one-line error printout ([`error_message`]).
+//!
+//! They are a library so that their unit tests compile on their own. The binary has no test
+//! harness (`test = false` in Cargo.toml): it would compile every command, and with them the
+//! whole training stack, a second time. The commands are tested through the crates they call
+//! (`daml-integration-tests` runs every table's smoke preset; CI runs `paper_repro all
+//! --preset smoke`).
+
+pub mod backend;
+mod error;
+
+pub use error::error_message;
