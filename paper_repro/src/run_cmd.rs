@@ -10,8 +10,8 @@ use clap::{Args, ValueEnum};
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
-    builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, train,
-    Condition, CpuBackend, EvalBackground, EvalConfig, TrainConfig,
+    builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, read_run_config,
+    train, Condition, CpuBackend, EvalBackground, EvalConfig, TrainConfig,
 };
 use daml_runner::{Experiment, ExperimentConfig, RunOptions};
 use table1::Table1Config;
@@ -58,7 +58,8 @@ pub struct TrainArgs {
     /// Settings preset (the Table 1 preset's settings for this scene).
     #[arg(long, value_enum, default_value = "cpu")]
     preset: Preset,
-    /// A TrainConfig TOML file used instead of the preset.
+    /// A TrainConfig TOML file used instead of the preset (with --resume and no --config:
+    /// the run's own settings, OUT/config.json).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Dataset directory (from `paper_repro data generate`).
@@ -73,7 +74,9 @@ pub struct TrainArgs {
     /// Meta-training iterations (default: the preset's).
     #[arg(long)]
     iterations: Option<u64>,
-    /// Continue a run from its checkpoint.
+    /// Continue a run from its checkpoint (`--iterations N` to take it further). Without
+    /// --config it continues with the settings the run wrote (OUT/config.json), whatever
+    /// the preset, --learner and --loss say.
     #[arg(long)]
     resume: bool,
     /// Backend: ndarray (CPU) or wgpu (GPU; needs a build with `--features wgpu`).
@@ -251,8 +254,11 @@ impl OnBackend for TrainArgs {
 
     fn run<B: PatchBackend>(self) -> anyhow::Result<()> {
         let a = self;
+        let run_config = a.out.join("config.json");
         let mut config = match &a.config {
             Some(path) => daml_core::read_toml_config::<TrainConfig>(path)?,
+            None if a.resume && run_config.exists() => read_run_config(&a.out)
+                .with_context(|| format!("reading the run's settings {}", run_config.display()))?,
             None => preset_train_config(a.preset, &a.scene, &a.learner, &a.loss)?,
         };
         if a.config.is_some() {

@@ -22,7 +22,9 @@
 //! `pairwise_distances`, squared distances between every two channels' points), `adapt`
 //! (`all`|`gate`: `PolicyConfig::adapted_params`), `attention` (0|1: a final-pose head on one
 //! attended feature point, only its attention logits adapted; with `placing=1`, e.g.
-//! `loss=end-point`), `hold` (0|1: the `end-point` loss's `hold_features`).
+//! `loss=end-point`), `template` (0|1: the same head on the point of an adapted template on the
+//! first conv layer's activations, `PolicyConfig::pose_template`, only the template adapted),
+//! `hold` (0|1: the `end-point` loss's `hold_features`).
 
 #[path = "../tests/integration/support/mod.rs"]
 mod support;
@@ -68,6 +70,7 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "null" => o.null = flag(v),
                 "pairwise" => o.pairwise = flag(v),
                 "attention" => o.pose_attention = flag(v),
+                "template" => o.pose_template = flag(v),
                 "hold" => o.hold_features = flag(v),
                 "adapt" => {
                     o.adapted = match v {

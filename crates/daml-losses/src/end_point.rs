@@ -201,8 +201,8 @@ impl<B: Backend> AdaptationLoss<B> for EndPointLoss {
     fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
         let attended = input.attended_point.as_ref().ok_or_else(|| {
             CoreError::Unsupported(
-                "adaptation loss 'end-point' needs a policy whose pose heads attend to one \
-                 feature point (pose_attention = true)"
+                "adaptation loss 'end-point' needs a policy whose pose heads read one point \
+                 (pose_attention = true or pose_template = true)"
                     .into(),
             )
         })?;

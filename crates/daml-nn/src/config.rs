@@ -145,6 +145,20 @@ pub struct PolicyConfig {
     /// issue 9, fourteenth session). Default false (left out of the serialised config).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub pose_attention_holds_points: bool,
+    /// The auxiliary pose heads read one point made from a *template* instead of from the
+    /// feature points (`pose.template`, `[C1]` starting at 0, adapted in the inner step;
+    /// `C1` the first conv layer's channels, with the depth stream's): the spatial
+    /// soft-argmax of `sum_c t_c x_c`, the first conv layer's activations `x` projected on
+    /// the template `t`. Not in the paper. Where `pose_attention` can only choose among the
+    /// channels the conv stack has, an inner step on the template builds the channel it
+    /// needs: the `end-point` loss's gradient raises `t` along the features of the pixels
+    /// where the video ends (the target container's looks), and in the robot's scene the
+    /// point then finds those looks wherever the container stands. The fifteenth session
+    /// measured that no trained stack had a channel that follows a container from the
+    /// video to the robot's scene (README, issue 9). Excludes `pose_attention`. Default
+    /// false (left out of the serialised config).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub pose_template: bool,
 }
 
 /// The parameters DAML's inner step updates ([`PolicyConfig::adapted_params`]).
@@ -163,6 +177,10 @@ pub enum AdaptedParams {
     /// `pose_attention = true` and a pose head): the inner step can only choose which
     /// channel the auxiliary poses are read from.
     PoseAttention,
+    /// Only the pose heads' template (`pose_template`, which then needs `pose_template =
+    /// true`): the inner step can only change which looks the auxiliary poses are read
+    /// from.
+    PoseTemplate,
 }
 
 impl AdaptedParams {
@@ -226,6 +244,7 @@ impl Default for PolicyConfig {
             adapted_params: AdaptedParams::All,
             pose_attention: false,
             pose_attention_holds_points: false,
+            pose_template: false,
         }
     }
 }
@@ -335,6 +354,15 @@ impl PolicyConfig {
         }
         if self.adapted_params == AdaptedParams::PoseAttention && !self.pose_attention {
             return bad("adapted_params = \"pose_attention\" needs pose_attention = true".into());
+        }
+        if self.pose_template && self.aux_poses.is_empty() {
+            return bad("pose_template = true needs an auxiliary pose head (aux_poses)".into());
+        }
+        if self.pose_template && self.pose_attention {
+            return bad("pose_template and pose_attention exclude each other".into());
+        }
+        if self.adapted_params == AdaptedParams::PoseTemplate && !self.pose_template {
+            return bad("adapted_params = \"pose_template\" needs pose_template = true".into());
         }
         if let Some(scale) = self.soft_argmax_scale {
             if !(scale.is_finite() && scale > 0.0) {

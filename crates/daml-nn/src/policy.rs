@@ -66,6 +66,8 @@ pub struct ConvPolicy {
     soft_argmax_null: Option<usize>,
     /// The pose heads' attention logits `[C]` ([`PolicyConfig::pose_attention`]).
     pose_attention: Option<usize>,
+    /// The pose heads' template `[C1]` ([`PolicyConfig::pose_template`]).
+    pose_template: Option<usize>,
     poses: Vec<(usize, usize)>,
     fc: Vec<(usize, usize)>,
     head: HeadIdx,
@@ -84,6 +86,15 @@ pub fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>)
         vec![(x * weights.clone()).sum_dim(2), (y * weights).sum_dim(2)],
         2,
     )
+}
+
+/// The spatial soft-argmax `[N, T, 2]` of activations `x [N, C, T, H, W]` projected on a
+/// template `[R, C]` (`R` = 1 or `N`): the one point where `sum_c t_c x_c` is high
+/// ([`PolicyConfig::pose_template`]).
+pub fn template_point<B: Backend>(x: Tensor<B, 5>, template: Tensor<B, 2>) -> Tensor<B, 3> {
+    let [r, c] = template.dims();
+    let logits = (x * template.reshape([r, c, 1, 1, 1])).sum_dim(1);
+    spatial_soft_argmax(logits)
 }
 
 fn he(fan_in: usize) -> Init {
@@ -197,7 +208,20 @@ impl ConvPolicy {
         let pose_attention = config
             .pose_attention
             .then(|| s.push("pose.attention".into(), &[f / 2], true, Init::Zeros));
-        let pose_inputs = if config.pose_attention { 2 } else { f };
+        let first_channels = config.conv[0].filters
+            + if config.depth {
+                config.depth_filters
+            } else {
+                0
+            };
+        let pose_template = config
+            .pose_template
+            .then(|| s.push("pose.template".into(), &[first_channels], true, Init::Zeros));
+        let pose_inputs = if config.pose_attention || config.pose_template {
+            2
+        } else {
+            f
+        };
         let poses = config
             .aux_poses
             .iter()
@@ -238,6 +262,7 @@ impl ConvPolicy {
             AdaptedParams::All => None,
             AdaptedParams::FeatureGate => Some(feature_gate),
             AdaptedParams::PoseAttention => Some(pose_attention),
+            AdaptedParams::PoseTemplate => Some(pose_template),
         };
         if let Some(adapted) = only_adapted {
             for (i, spec) in s.0.iter_mut().enumerate() {
@@ -254,6 +279,7 @@ impl ConvPolicy {
             feature_gate,
             soft_argmax_null,
             pose_attention,
+            pose_template,
             poses,
             fc,
             head,
@@ -332,6 +358,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
     fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B> {
         let (n, t) = obs.batch_dims();
         let mut x = obs.rgb.clone().permute([0, 2, 1, 3, 4]);
+        let mut template_point = None;
         for (i, idx) in self.conv.iter().enumerate() {
             x = Self::conv_block(params, x, idx);
             if i == 0 {
@@ -339,6 +366,9 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                     let dx = Self::conv_block(params, depth.clone().permute([0, 2, 1, 3, 4]), d);
                     x = Tensor::cat(vec![x, dx], 1);
                 }
+                template_point = self
+                    .pose_template
+                    .map(|t| self::template_point(x.clone(), params.tensors()[t].clone()));
             }
         }
         if let Some(i) = self.soft_argmax_scale {
@@ -365,6 +395,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             };
             attended_point(points, w)
         });
+        let attended = attended.or(template_point);
         let pose_input = attended.clone().unwrap_or_else(|| features.clone());
         let poses: Vec<Tensor<B, 3>> = self
             .poses

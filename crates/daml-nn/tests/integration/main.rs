@@ -12,4 +12,5 @@
 mod aux_poses;
 mod feature_gate;
 mod pose_attention;
+mod pose_template;
 mod support;

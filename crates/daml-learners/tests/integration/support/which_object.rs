@@ -71,6 +71,10 @@ pub struct Problem {
     /// (`PolicyConfig::pose_attention`), whose logits are all the inner step adapts; the
     /// prediction is fed to the action layers as in the scenes' policies.
     pub pose_attention: bool,
+    /// A final-pose head as with `pose_attention`, reading the point of an adapted template
+    /// on the first conv layer's activations (`PolicyConfig::pose_template`) instead, which
+    /// is all the inner step adapts.
+    pub pose_template: bool,
     /// The `end-point` loss's `hold_features` option.
     pub hold_features: bool,
 }
@@ -95,6 +99,7 @@ impl Default for Problem {
             pairwise: false,
             adapted: daml_nn::AdaptedParams::All,
             pose_attention: false,
+            pose_template: false,
             hold_features: false,
         }
     }
@@ -340,11 +345,14 @@ pub fn config(o: &Problem) -> DamlConfig {
             soft_argmax_null: o.null,
             adapted_params: if o.pose_attention {
                 daml_nn::AdaptedParams::PoseAttention
+            } else if o.pose_template {
+                daml_nn::AdaptedParams::PoseTemplate
             } else {
                 o.adapted
             },
             pose_attention: o.pose_attention,
-            aux_poses: if o.pose_attention {
+            pose_template: o.pose_template,
+            aux_poses: if o.pose_attention || o.pose_template {
                 vec![daml_core::AuxPose::Final]
             } else {
                 Vec::new()
