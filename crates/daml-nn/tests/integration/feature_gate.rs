@@ -1,7 +1,7 @@
 //! The per-channel feature gate: an adapted `[C]` parameter that scales each channel's
 //! feature point before the pose heads and the fully connected layers.
 
-use crate::support::clip;
+use crate::support::{adapted_names, clip};
 use burn_ndarray::NdArray;
 use daml_core::{ParamSet, Policy};
 use daml_nn::{ConvLayerConfig, ConvPolicy, PolicyConfig};
@@ -95,12 +95,7 @@ fn adapting_only_the_gate_leaves_every_other_parameter_to_meta_training() {
         ..policy(true).config().clone()
     };
     let gate_only = ConvPolicy::new(config.clone()).unwrap();
-    let adapted: Vec<String> = gate_only
-        .specs()
-        .iter()
-        .filter(|s| s.adapt)
-        .map(|s| s.name.clone())
-        .collect();
+    let adapted = adapted_names(&gate_only);
     assert_eq!(adapted, ["feature_gate"]);
     // The default adapts the layers as well.
     let all = policy(true);

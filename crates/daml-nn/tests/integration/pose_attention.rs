@@ -1,31 +1,22 @@
 //! The pose heads' attention: adapted `[C]` logits that choose which channel's feature
 //! point the auxiliary poses are read from.
 
-use crate::support::clip;
+use crate::support::{adapted_names, clip, pose_head_policy};
 use burn_ndarray::NdArray;
-use daml_core::{AuxPose, ParamSet, Policy};
+use daml_core::{ParamSet, Policy};
 use daml_nn::{AdaptedParams, ConvLayerConfig, ConvPolicy, PolicyConfig};
 
 type B = NdArray<f32>;
 
 fn config(adapted_params: AdaptedParams) -> PolicyConfig {
+    let conv = vec![ConvLayerConfig {
+        filters: 3,
+        kernel: 3,
+        stride: 1,
+    }];
     PolicyConfig {
-        image_height: 8,
-        image_width: 8,
-        conv: vec![ConvLayerConfig {
-            filters: 3,
-            kernel: 3,
-            stride: 1,
-        }],
-        hidden: vec![4],
-        action_dim: 2,
-        state_dim: 2,
-        bias_transform_dim: 0,
-        aux_poses: vec![AuxPose::Final],
-        pose_dim: 2,
         pose_attention: true,
-        adapted_params,
-        ..Default::default()
+        ..pose_head_policy(conv, adapted_params)
     }
 }
 
@@ -62,12 +53,7 @@ fn a_peaked_attention_reads_the_pose_from_one_channel() {
 #[test]
 fn adapting_only_the_attention_leaves_the_rest_to_meta_training() {
     let p = ConvPolicy::new(config(AdaptedParams::PoseAttention)).unwrap();
-    let adapted: Vec<String> = p
-        .specs()
-        .iter()
-        .filter(|s| s.adapt)
-        .map(|s| s.name.clone())
-        .collect();
+    let adapted = adapted_names(&p);
     assert_eq!(adapted, ["pose.attention"]);
     let err = ConvPolicy::new(PolicyConfig {
         pose_attention: false,

@@ -3,38 +3,22 @@
 
 use burn_ndarray::NdArray;
 use burn_tensor::{Tensor, TensorData};
-use daml_core::{AuxPose, ParamSet, Policy};
+use daml_core::{ParamSet, Policy};
 use daml_nn::{template_point, AdaptedParams, ConvLayerConfig, ConvPolicy, PolicyConfig};
 
-use crate::support::clip;
+use crate::support::{adapted_names, clip, pose_head_policy};
 
 type B = NdArray<f32>;
 
 fn config(adapted_params: AdaptedParams) -> PolicyConfig {
+    let layer = |filters, stride| ConvLayerConfig {
+        filters,
+        kernel: 3,
+        stride,
+    };
     PolicyConfig {
-        image_height: 8,
-        image_width: 8,
-        conv: vec![
-            ConvLayerConfig {
-                filters: 3,
-                kernel: 3,
-                stride: 1,
-            },
-            ConvLayerConfig {
-                filters: 5,
-                kernel: 3,
-                stride: 2,
-            },
-        ],
-        hidden: vec![4],
-        action_dim: 2,
-        state_dim: 2,
-        bias_transform_dim: 0,
-        aux_poses: vec![AuxPose::Final],
-        pose_dim: 2,
         pose_template: true,
-        adapted_params,
-        ..Default::default()
+        ..pose_head_policy(vec![layer(3, 1), layer(5, 2)], adapted_params)
     }
 }
 
@@ -115,12 +99,7 @@ fn the_template_has_one_value_per_first_layer_channel_and_feeds_the_pose() {
 #[test]
 fn adapting_only_the_template_and_bad_combinations() {
     let p = ConvPolicy::new(config(AdaptedParams::PoseTemplate)).unwrap();
-    let adapted: Vec<String> = p
-        .specs()
-        .iter()
-        .filter(|s| s.adapt)
-        .map(|s| s.name.clone())
-        .collect();
+    let adapted = adapted_names(&p);
     assert_eq!(adapted, ["pose.template"]);
     let refused = |c: PolicyConfig, needle: &str| {
         let err = ConvPolicy::new(c).expect_err(needle).to_string();
