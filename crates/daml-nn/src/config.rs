@@ -150,13 +150,16 @@ pub struct PolicyConfig {
     /// `C1` the first conv layer's channels, with the depth stream's): the spatial
     /// soft-argmax of `sum_c t_c x_c`, the first conv layer's activations `x` projected on
     /// the template `t`. Not in the paper. Where `pose_attention` can only choose among the
-    /// channels the conv stack has, an inner step on the template builds the channel it
-    /// needs: the `end-point` loss's gradient raises `t` along the features of the pixels
-    /// where the video ends (the target container's looks), and in the robot's scene the
-    /// point then finds those looks wherever the container stands. The fifteenth session
-    /// measured that no trained stack had a channel that follows a container from the
-    /// video to the robot's scene (README, issue 9). Excludes `pose_attention`. Default
-    /// false (left out of the serialised config).
+    /// channels the conv stack has (and the fifteenth session measured that no trained
+    /// stack had one that follows a container from the video to the robot's scene), an
+    /// inner step on the template can build the channel it needs: set to the looks of the
+    /// container the item ended in, the point finds that container in the robot's scene
+    /// wherever it stands. With the `end-point` loss (a squared distance of this point from
+    /// the video's end point `r`) the step raises the channels whose activation covaries,
+    /// under the template's softmax, with the pixels' offset towards `r`: the target's
+    /// colour on the synthetic placing analog, not enough in the placing scene (README,
+    /// issue 9, sixteenth session). Excludes `pose_attention`. Default false (left out of
+    /// the serialised config).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub pose_template: bool,
 }
