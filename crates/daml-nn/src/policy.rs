@@ -164,6 +164,8 @@ impl ConvPolicy {
         let mut conv = Vec::new();
         let mut depth = None;
         let mut c_in = 3;
+        // The first layer's channels, the depth stream's included: what a template weighs.
+        let mut first_channels = 0;
         for (i, layer) in config.conv.iter().enumerate() {
             conv.push(s.conv(&format!("conv.{i}"), c_in, layer, config.layer_norm_affine));
             c_in = layer.filters;
@@ -175,6 +177,9 @@ impl ConvPolicy {
                 };
                 depth = Some(s.conv("depth_conv", 1, &d, config.layer_norm_affine));
                 c_in += config.depth_filters;
+            }
+            if i == 0 {
+                first_channels = c_in;
             }
         }
         let f = config.feature_dim();
@@ -208,12 +213,6 @@ impl ConvPolicy {
         let pose_attention = config
             .pose_attention
             .then(|| s.push("pose.attention".into(), &[f / 2], true, Init::Zeros));
-        let first_channels = config.conv[0].filters
-            + if config.depth {
-                config.depth_filters
-            } else {
-                0
-            };
         let pose_template = config
             .pose_template
             .then(|| s.push("pose.template".into(), &[first_channels], true, Init::Zeros));
