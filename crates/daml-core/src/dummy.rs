@@ -89,6 +89,7 @@ impl<B: Backend> Policy<B> for DummyPolicy {
             poses: Vec::new(),
             attended_point: None,
             attention: None,
+            attended_map: None,
         }
     }
 
@@ -397,6 +398,7 @@ mod tests {
                     behaviour_cloning: None,
                     attended_point: None,
                     attention: None,
+                    attended_map: None,
                 },
             )
             .unwrap();

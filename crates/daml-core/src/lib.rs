@@ -37,7 +37,9 @@ pub use learner::{
 };
 pub use loss::{AdaptationLoss, LossInput};
 pub use params::{Init, ParamSet, ParamSpec, ParamValues};
-pub use policy::{ActionDistribution, AuxPose, Observations, Policy, PolicyOutput, Targets};
+pub use policy::{
+    ActionDistribution, AuxPose, Observations, PixelDistribution, Policy, PolicyOutput, Targets,
+};
 pub use registry::Registry;
 
 /// The burn tensor API re-exported, so plugin crates agree on one version.

@@ -2,7 +2,7 @@
 
 use burn_tensor::{backend::Backend, Tensor};
 
-use crate::{ParamSet, ParamSpec, Result};
+use crate::{ParamSet, ParamSpec, PixelDistribution, Result};
 
 /// What an adaptation loss sees of a policy run on the inner demo.
 #[derive(Debug, Clone)]
@@ -20,6 +20,9 @@ pub struct LossInput<B: Backend> {
     /// The weights `[R, C]` over the channels that make `attended_point`
     /// ([`crate::PolicyOutput::attention`]).
     pub attention: Option<Tensor<B, 2>>,
+    /// The distribution over pixels whose mean is `attended_point`
+    /// ([`crate::PolicyOutput::attended_map`]).
+    pub attended_map: Option<PixelDistribution<B>>,
 }
 
 /// A (learned or fixed) objective over policy activations of one demo per task.

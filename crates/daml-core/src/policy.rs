@@ -58,6 +58,30 @@ pub enum ActionDistribution<B: Backend> {
     },
 }
 
+/// A distribution over the pixels of a feature map, one per demo and step: what a spatial
+/// softmax puts where, before its expected position (a feature point) is taken.
+#[derive(Debug, Clone)]
+pub struct PixelDistribution<B: Backend> {
+    /// Log-probabilities `[N, T, P]` over the map's `P` pixels (row-major).
+    pub log_probs: Tensor<B, 3>,
+    /// Each pixel's position `[P, 2]` as `(x, y)`, in the feature points' coordinates
+    /// (`[-1, 1]` across the image).
+    pub positions: Tensor<B, 2>,
+}
+
+impl<B: Backend> PixelDistribution<B> {
+    /// The expected position `[N, T, 2]`.
+    pub fn mean(&self) -> Tensor<B, 3> {
+        let [n, t, p] = self.log_probs.dims();
+        self.log_probs
+            .clone()
+            .exp()
+            .reshape([n * t, p])
+            .matmul(self.positions.clone())
+            .reshape([n, t, 2])
+    }
+}
+
 /// Everything a policy computes for `N` demos of `T` steps.
 #[derive(Debug, Clone)]
 pub struct PolicyOutput<B: Backend> {
@@ -78,6 +102,10 @@ pub struct PolicyOutput<B: Backend> {
     /// The weights `[R, C]` over the channels that make
     /// [`attended_point`](Self::attended_point) (`R` = 1 or `N`); `None` without it.
     pub attention: Option<Tensor<B, 2>>,
+    /// The distribution over pixels whose mean is
+    /// [`attended_point`](Self::attended_point), where the point comes from a spatial
+    /// softmax of its own (daml-nn's `pose_template`); `None` otherwise.
+    pub attended_map: Option<PixelDistribution<B>>,
 }
 
 /// Supervision from robot demos.

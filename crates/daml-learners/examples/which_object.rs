@@ -9,7 +9,7 @@
 //! ```text
 //! cargo run -p daml-learners --features diagnostics --example which_object -- [iterations] [key=value ...]
 //! ```
-//! keys: `loss` (temporal|linear), `alpha` (inner step size), `steps` (inner steps),
+//! keys: `loss` (an adaptation loss's registry name: temporal, linear, end-point, ...), `alpha` (inner step size), `steps` (inner steps),
 //! `filters`, `size`, `every`, `seed`, `gate` (0|1: `PolicyConfig::feature_gate`),
 //! `hues` (random hues at least this many turns apart instead of six colours), `arm` (0|1:
 //! the robot frames show the arm on a straight path to the target, the copycat cue),
@@ -23,7 +23,8 @@
 //! (`all`|`gate`: `PolicyConfig::adapted_params`), `attention` (0|1: a final-pose head on one
 //! attended feature point, only its attention logits adapted; with `placing=1`, e.g.
 //! `loss=end-point`), `template` (0|1: the same head on the point of an adapted template on the
-//! first conv layer's activations, `PolicyConfig::pose_template`, only the template adapted),
+//! first conv layer's activations, `PolicyConfig::pose_template`, only the template adapted;
+//! e.g. `loss=end-point` or `loss=end-map`),
 //! `hold` (0|1: the `end-point` loss's `hold_features`).
 
 #[path = "../tests/integration/support/mod.rs"]

@@ -322,6 +322,7 @@ where
                 behaviour_cloning,
                 attended_point: out.attended_point,
                 attention: out.attention,
+                attended_map: out.attended_map,
             },
         )?;
         let total = l.sum();

@@ -228,6 +228,7 @@ mod tests {
             behaviour_cloning: None,
             attended_point: None,
             attention: None,
+            attended_map: None,
         };
         let l: Vec<f32> = AdaptationLoss::<B>::loss(loss, psi, &input)
             .unwrap()

@@ -115,9 +115,31 @@ impl EndPointLoss {
         })
     }
 
+    /// The loss parameters, the same at every backend (the sharpness).
+    pub(crate) fn specs(&self) -> &[ParamSpec] {
+        &self.specs
+    }
+
+    /// Checks that the feature points `[N, T, F]` are the ones this loss was built for;
+    /// `loss` names the loss in the error.
+    pub(crate) fn check_features<B: Backend>(
+        &self,
+        loss: &str,
+        features: &Tensor<B, 3>,
+    ) -> daml_core::Result<()> {
+        let [.., f] = features.dims();
+        if f == 2 * self.channels {
+            return Ok(());
+        }
+        Err(CoreError::Unsupported(format!(
+            "adaptation loss '{loss}' built for {} feature points, got {f}",
+            2 * self.channels
+        )))
+    }
+
     /// The end point `r [N, 2]` of feature points `[N, T, 2C]` (held fixed), given their
-    /// spread `s^2 [N]`.
-    fn end_point<B: Backend>(
+    /// spread `s^2 [N]`; the sharpness is `psi`'s first tensor.
+    pub(crate) fn end_point<B: Backend>(
         &self,
         psi: &ParamSet<B>,
         features: &Tensor<B, 3>,
@@ -164,7 +186,7 @@ impl EndPointLoss {
 
     /// The mean squared distance `s^2 [N]` of the feature points `[N, T, 2C]` from each
     /// frame's mean point (held fixed; at least `1e-6`).
-    fn spread<B: Backend>(&self, features: &Tensor<B, 3>) -> Tensor<B, 1> {
+    pub(crate) fn spread<B: Backend>(&self, features: &Tensor<B, 3>) -> Tensor<B, 1> {
         let [n, t, _] = features.dims();
         let points = features.clone().detach().reshape([n, t, 2, self.channels]);
         let centred = points.clone() - points.mean_dim(3);
@@ -206,13 +228,8 @@ impl<B: Backend> AdaptationLoss<B> for EndPointLoss {
                     .into(),
             )
         })?;
-        let [n, _, f] = input.features.dims();
-        if f != 2 * self.channels {
-            return Err(CoreError::Unsupported(format!(
-                "adaptation loss 'end-point' built for {} feature points, got {f}",
-                2 * self.channels
-            )));
-        }
+        let [n, ..] = input.features.dims();
+        self.check_features("end-point", &input.features)?;
         let spread = self.spread(&input.features);
         let end = self
             .end_point(psi, &input.features, spread.clone())
@@ -250,6 +267,7 @@ mod tests {
             behaviour_cloning: None,
             attended_point: Some(attended),
             attention: None,
+            attended_map: None,
         }
     }
 
@@ -337,6 +355,7 @@ mod tests {
         let input = LossInput {
             features: features.clone(),
             attention: Some(weights.clone()),
+            attended_map: None,
             ..input(attended, &device)
         };
         assert!(AdaptationLoss::<AB>::holds_features(&held));

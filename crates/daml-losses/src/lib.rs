@@ -9,6 +9,8 @@
 //!   experiment).
 //! * `end-point` ([`EndPointLoss`]): the policy's attended feature point against where the
 //!   video's moving things end (not in the paper; issue 9's placing experiment).
+//! * `end-map` ([`EndMapLoss`]): the mass of the policy's template map near where the
+//!   video's moving things end (not in the paper; issue 9's placing experiment).
 //! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
 //!   actions (MIL with robot demos).
 //!
@@ -19,6 +21,7 @@
 mod bc;
 mod channel_temporal;
 mod conv_stack;
+mod end_map;
 mod end_point;
 mod linear;
 mod temporal;
@@ -29,6 +32,7 @@ use daml_core::{AdaptationLoss, Registry};
 
 pub use bc::BehaviourCloningLoss;
 pub use channel_temporal::{ChannelTemporalLoss, ChannelTemporalLossConfig};
+pub use end_map::{EndMapLoss, EndMapLossConfig};
 pub use end_point::{EndPointLoss, EndPointLossConfig};
 pub use linear::{LinearLoss, LinearLossConfig};
 pub use temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
@@ -132,6 +136,13 @@ pub fn builtin_losses<B: Backend>() -> Registry<LossConstructor<B>> {
     })
     .and_then(|r| {
         r.register(
+            "end-map",
+            "the mass of the policy's template map near where the video's moving things end (not in the paper)",
+            end_map::build::<B>,
+        )
+    })
+    .and_then(|r| {
+        r.register(
             "bc",
             "behavioural cloning on an inner demo with actions (MIL)",
             bc::build::<B>,
@@ -214,6 +225,7 @@ mod tests {
                 "linear",
                 "channel-temporal",
                 "end-point",
+                "end-map",
                 "bc",
                 "weighted-square"
             ]
@@ -232,6 +244,7 @@ mod tests {
             behaviour_cloning: None,
             attended_point: None,
             attention: None,
+            attended_map: None,
         };
         let l = AdaptationLoss::<B>::loss(&*loss, &psi, &input)
             .unwrap()
@@ -251,6 +264,17 @@ mod tests {
             behaviour_cloning: Some(Tensor::ones([3], &device)),
             attended_point: Some(Tensor::ones([3, 12, 2], &device).mul_scalar(0.3)),
             attention: Some(Tensor::ones([3, 2], &device).mul_scalar(0.5)),
+            // A uniform map over four pixels at the image's corners.
+            attended_map: Some(daml_core::PixelDistribution {
+                log_probs: Tensor::ones([3, 12, 4], &device).mul_scalar(-(4f32.ln())),
+                positions: Tensor::from_data(
+                    burn_tensor::TensorData::new(
+                        vec![-1f32, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0, 1.0],
+                        [4, 2],
+                    ),
+                    &device,
+                ),
+            }),
         };
         for name in registry.names() {
             let loss = (registry.get(name).unwrap())(&LossSpec {

@@ -158,7 +158,10 @@ pub struct PolicyConfig {
     /// the video's end point `r`) the step raises the channels whose activation covaries,
     /// under the template's softmax, with the pixels' offset towards `r`: the target's
     /// colour on the synthetic placing analog, not enough in the placing scene (README,
-    /// issue 9, sixteenth session). Excludes `pose_attention`. Default false (left out of
+    /// issue 9, sixteenth session). With the `end-map` loss (the log of the template map's
+    /// mass near `r`) it sets the template towards the looks at `r` minus the scene's
+    /// average look. The map reaches the loss as [`daml_core::PolicyOutput::attended_map`].
+    /// Excludes `pose_attention`. Default false (left out of
     /// the serialised config).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub pose_template: bool,

@@ -20,7 +20,7 @@ pub use config::{
 };
 pub use frame_stats::{FrameSpec, FrameStatsBackend};
 pub use patches::{col2im_reference, detach_all_levels, im2col_reference, PatchBackend, PatchSpec};
-pub use policy::{attended_point, most_probable_sample, template_point, ConvPolicy};
+pub use policy::{attended_point, most_probable_sample, template_map, template_point, ConvPolicy};
 
 /// Errors of the policy network crate.
 #[derive(Debug, thiserror::Error)]

@@ -6,6 +6,7 @@
 //! convolution over all frames of a demo is one batched matmul per task.
 
 use burn_tensor::{activation, backend::Backend, ops::PadMode, Tensor};
+use daml_core::PixelDistribution;
 
 use crate::frame_stats::{frame_center, frame_expand, frame_sum, FrameSpec, FrameStatsBackend};
 use crate::patches::{im2col, PatchBackend, PatchSpec};
@@ -142,6 +143,18 @@ pub fn spatial_soft_argmax_null<B: Backend>(
     let grid = pixel_grid::<B>(h, w, &probs.device());
     let points = probs.matmul(grid.reshape([1, 1, h * w, 2]));
     points.permute([0, 2, 3, 1]).reshape([n, t, 2 * c])
+}
+
+/// The spatial softmax of one map per demo and step, `logits [N, T, H, W]`, as a
+/// distribution over its pixels on [`spatial_soft_argmax`]'s `[-1, 1]` grid (so its mean is
+/// that function's point).
+pub fn pixel_distribution<B: Backend>(logits: Tensor<B, 4>) -> PixelDistribution<B> {
+    let [n, t, h, w] = logits.dims();
+    let device = logits.device();
+    PixelDistribution {
+        log_probs: activation::log_softmax(logits.reshape([n, t, h * w]), 2),
+        positions: pixel_grid::<B>(h, w, &device),
+    }
 }
 
 /// `[H*W, 2]` pixel coordinates `(x, y)` on a `[-1, 1]` grid, row-major over pixels.

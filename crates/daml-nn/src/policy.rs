@@ -13,14 +13,15 @@ use std::sync::Arc;
 
 use burn_tensor::{activation, backend::Backend, Tensor};
 use daml_core::{
-    ActionDistribution, CoreError, Init, Observations, ParamSet, ParamSpec, ParamValues, Policy,
-    PolicyOutput, Targets,
+    ActionDistribution, CoreError, Init, Observations, ParamSet, ParamSpec, ParamValues,
+    PixelDistribution, Policy, PolicyOutput, Targets,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::ops::{
-    conv2d_frames, layer_norm_frames, linear, spatial_soft_argmax, spatial_soft_argmax_null,
+    conv2d_frames, layer_norm_frames, linear, pixel_distribution, spatial_soft_argmax,
+    spatial_soft_argmax_null,
 };
 use crate::patches::{detach_all_levels, PatchBackend};
 use crate::{ActionHeadConfig, AdaptedParams, AuxPose, NnError, PolicyConfig, RegressionLoss};
@@ -88,13 +89,20 @@ pub fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>)
     )
 }
 
-/// The spatial soft-argmax `[N, T, 2]` of activations `x [N, C, T, H, W]` projected on a
-/// template `[R, C]` (`R` = 1 or `N`): the one point where `sum_c t_c x_c` is high
+/// The spatial softmax of activations `x [N, C, T, H, W]` projected on a template `[R, C]`
+/// (`R` = 1 or `N`): a distribution over the pixels where `sum_c t_c x_c` is high
 /// ([`PolicyConfig::pose_template`]).
-pub fn template_point<B: Backend>(x: Tensor<B, 5>, template: Tensor<B, 2>) -> Tensor<B, 3> {
+pub fn template_map<B: Backend>(x: Tensor<B, 5>, template: Tensor<B, 2>) -> PixelDistribution<B> {
+    let [n, _, t, h, w] = x.dims();
     let [r, c] = template.dims();
     let logits = (x * template.reshape([r, c, 1, 1, 1])).sum_dim(1);
-    spatial_soft_argmax(logits)
+    pixel_distribution(logits.reshape([n, t, h, w]))
+}
+
+/// The spatial soft-argmax `[N, T, 2]` of [`template_map`]: the one point where
+/// `sum_c t_c x_c` is high.
+pub fn template_point<B: Backend>(x: Tensor<B, 5>, template: Tensor<B, 2>) -> Tensor<B, 3> {
+    template_map(x, template).mean()
 }
 
 fn he(fan_in: usize) -> Init {
@@ -357,7 +365,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
     fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B> {
         let (n, t) = obs.batch_dims();
         let mut x = obs.rgb.clone().permute([0, 2, 1, 3, 4]);
-        let mut template_point = None;
+        let mut template_map = None;
         for (i, idx) in self.conv.iter().enumerate() {
             x = Self::conv_block(params, x, idx);
             if i == 0 {
@@ -365,9 +373,9 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                     let dx = Self::conv_block(params, depth.clone().permute([0, 2, 1, 3, 4]), d);
                     x = Tensor::cat(vec![x, dx], 1);
                 }
-                template_point = self
+                template_map = self
                     .pose_template
-                    .map(|t| self::template_point(x.clone(), params.tensors()[t].clone()));
+                    .map(|t| self::template_map(x.clone(), params.tensors()[t].clone()));
             }
         }
         if let Some(i) = self.soft_argmax_scale {
@@ -394,7 +402,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             };
             attended_point(points, w)
         });
-        let attended = attended.or(template_point);
+        let attended = attended.or_else(|| template_map.as_ref().map(PixelDistribution::mean));
         let pose_input = attended.clone().unwrap_or_else(|| features.clone());
         let poses: Vec<Tensor<B, 3>> = self
             .poses
@@ -440,6 +448,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             poses,
             attended_point: attended,
             attention,
+            attended_map: template_map,
         }
     }
 

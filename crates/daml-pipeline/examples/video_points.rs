@@ -29,13 +29,13 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use burn::tensor::{activation, Tensor, TensorData};
-use daml_core::{Frames, Observations, ParamSet, Policy};
+use burn::tensor::{activation, Tensor};
+use daml_core::{Frames, ParamSet, Policy};
 use daml_data::{Dataset, DatasetOptions, Demo, Split};
-use daml_learners::{Daml, DamlState};
-use daml_pipeline::read_checkpoint;
+use daml_learners::Daml;
 
-type B = burn_ndarray::NdArray<f32>;
+mod support;
+use support::{load_daml, video_observations, B};
 
 /// The policy's feature points `[T, 2, C]` of a video.
 fn video_points(
@@ -44,14 +44,7 @@ fn video_points(
     f: &Frames,
     state_dim: usize,
 ) -> Tensor<B, 3> {
-    let device = Default::default();
-    let rgb = Tensor::<B, 1>::from_data(TensorData::new(f.data.clone(), [f.data.len()]), &device)
-        .reshape([1, f.t, f.channels, f.height, f.width]);
-    let obs = Observations {
-        rgb,
-        depth: None,
-        state: Tensor::zeros([1, f.t, state_dim], &device),
-    };
+    let obs = video_observations(f, state_dim);
     let points = learner.policy().forward(theta, &obs).features; // [1, T, 2C]
     let [_, t, d] = points.dims();
     points.reshape([t, 2, d / 2])
@@ -131,32 +124,8 @@ fn main() -> Result<()> {
             _ => bail!("unknown key '{k}'"),
         }
     }
-    let file = match which.as_str() {
-        "best" => "best.json",
-        "checkpoint" | "init" => "checkpoint.json",
-        _ => bail!("checkpoint must be checkpoint, best or init, not '{which}'"),
-    };
-    let path = run.join(file);
-    let checkpoint =
-        read_checkpoint(&path).with_context(|| format!("reading checkpoint {}", path.display()))?;
-    let state: DamlState = serde_json::from_value(checkpoint.learner.clone())
-        .with_context(|| format!("{}: not a DAML learner's state", path.display()))?;
-    let device = Default::default();
-    let learner = if which == "init" {
-        Daml::<B>::new(state.config.clone(), &device)?
-    } else {
-        Daml::<B>::from_state(&state, &device)?
-    };
-    println!(
-        "{} ({}, iteration {})",
-        run.display(),
-        which,
-        if which == "init" {
-            0
-        } else {
-            checkpoint.iteration
-        }
-    );
+    let (learner, state, iteration) = load_daml(&run, &which)?;
+    println!("{} ({}, iteration {iteration})", run.display(), which);
     let dataset = Dataset::open(&data, &DatasetOptions::default())
         .with_context(|| format!("opening dataset {}", data.display()))?;
     let theta = learner.theta();

@@ -22,10 +22,10 @@ fn tiny(loss: &str) -> DamlConfig {
                 stride: 2,
             }],
             hidden: vec![16],
-            // Every loss must work with a policy whose pose head attends to one feature
-            // point (the `end-point` loss needs it).
+            // Every loss must work with a policy whose pose head reads the point of a
+            // template map (the `end-point` loss needs the point, `end-map` the map).
             aux_poses: vec![AuxPose::Final],
-            pose_attention: true,
+            pose_template: true,
             ..PolicyConfig::small()
         },
         loss: LossSelection {

@@ -92,6 +92,7 @@ impl<B: PatchBackend> Heads<B> {
             poses,
             attended_point: None,
             attention: None,
+            attended_map: None,
         }
     }
 }

@@ -32,7 +32,7 @@ const PALETTE: [[f32; 3]; 6] = [
 /// The problem and learner settings.
 #[derive(Debug, Clone)]
 pub struct Problem {
-    /// Adaptation loss (`temporal` or `linear`).
+    /// Adaptation loss, by registry name (`temporal`, `linear`, `end-point`, ...).
     pub loss: String,
     /// Initial inner step size (meta-learned).
     pub alpha: f32,
