@@ -26,7 +26,7 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use burn::tensor::{activation, Tensor};
+use burn::tensor::Tensor;
 use daml_core::{
     robot_observations, AuxPose, HumanDemo, Observations, ParamSet, Policy, RobotDemo,
 };
@@ -34,7 +34,9 @@ use daml_data::{Dataset, DatasetOptions, Demo, Split};
 use daml_learners::Daml;
 
 mod support;
-use support::{load_daml, video_observations, B};
+use support::{
+    load_daml, motion, motion_weights, spread, video_observations, weighted_end_point, B,
+};
 
 /// What the template gives on one demo under one parameter set.
 struct TemplateView {
@@ -74,25 +76,8 @@ fn view(learner: &Daml<B>, params: &ParamSet<B>, obs: &Observations<B>) -> Resul
 
 /// The motion-weighted end point of feature points `[T, 2, C]` (the `end-point` loss's).
 fn end_point(points: &Tensor<B, 3>, sharpness: f32) -> Result<[f32; 2]> {
-    let [t, _, c] = points.dims();
-    let first = points.clone().narrow(0, 0, 1).reshape([2, c]);
-    let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
-    let centred = points.clone() - points.clone().mean_dim(2);
-    let spread = centred
-        .powi_scalar(2)
-        .sum_dim(1)
-        .mean()
-        .into_scalar()
-        .max(1e-6);
-    let motion = (last.clone() - first)
-        .powi_scalar(2)
-        .sum_dim(0)
-        .reshape([c]);
-    let weights = activation::softmax(motion.mul_scalar(sharpness / spread), 0);
-    let r: Vec<f32> = (last * weights.reshape([1, c]))
-        .sum_dim(1)
-        .into_data()
-        .to_vec()?;
+    let weights = motion_weights(motion(points), spread(points), sharpness);
+    let r: Vec<f32> = weighted_end_point(points, weights).into_data().to_vec()?;
     Ok([r[0], r[1]])
 }
 

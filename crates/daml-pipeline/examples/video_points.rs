@@ -29,13 +29,15 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use burn::tensor::{activation, Tensor};
+use burn::tensor::Tensor;
 use daml_core::{Frames, ParamSet, Policy};
 use daml_data::{Dataset, DatasetOptions, Demo, Split};
 use daml_learners::Daml;
 
 mod support;
-use support::{load_daml, video_observations, B};
+use support::{
+    load_daml, motion, motion_weights, spread, video_observations, weighted_end_point, B,
+};
 
 /// The policy's feature points `[T, 2, C]` of a video.
 fn video_points(
@@ -50,37 +52,6 @@ fn video_points(
     points.reshape([t, 2, d / 2])
 }
 
-/// The squared motion `[C]` of each channel from the first frame to the last.
-fn motion(points: &Tensor<B, 3>) -> Tensor<B, 1> {
-    let [t, _, c] = points.dims();
-    let first = points.clone().narrow(0, 0, 1).reshape([2, c]);
-    let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
-    (last - first).powi_scalar(2).sum_dim(0).reshape([c])
-}
-
-/// The end point's weights `softmax(k m / s^2)` `[C]` from the squared motion `m` `[C]`.
-fn motion_weights(motion: Tensor<B, 1>, spread: f32, sharpness: f32) -> Tensor<B, 1> {
-    activation::softmax(motion.mul_scalar(sharpness / spread), 0)
-}
-
-/// The motion-weighted end point `[2, 1]`: the last frame's points under `weights` `[C]`.
-fn end_point(points: &Tensor<B, 3>, weights: Tensor<B, 1>) -> Tensor<B, 2> {
-    let [t, _, c] = points.dims();
-    let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
-    (last * weights.reshape([1, c])).sum_dim(1)
-}
-
-/// The mean squared distance of the points from each frame's mean point (at least 1e-6).
-fn spread(points: &Tensor<B, 3>) -> f32 {
-    let centred = points.clone() - points.clone().mean_dim(2);
-    centred
-        .powi_scalar(2)
-        .sum_dim(1)
-        .mean()
-        .into_scalar()
-        .max(1e-6)
-}
-
 /// The end channel: among the channels that move at most as much as the median one, the one
 /// whose last point is nearest the end point.
 fn end_channel(points: &Tensor<B, 3>, sharpness: f32) -> Result<usize> {
@@ -90,7 +61,7 @@ fn end_channel(points: &Tensor<B, 3>, sharpness: f32) -> Result<usize> {
     let mut sorted = m.clone();
     sorted.sort_by(f32::total_cmp);
     let median = sorted[c / 2];
-    let end = end_point(points, motion_weights(motion, spread(points), sharpness));
+    let end = weighted_end_point(points, motion_weights(motion, spread(points), sharpness));
     let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
     let d: Vec<f32> = (last - end)
         .powi_scalar(2)
@@ -145,7 +116,7 @@ fn main() -> Result<()> {
         let mut m: Vec<f32> = (motion.clone() / spread).into_data().to_vec()?;
         let weights = motion_weights(motion, spread, sharpness);
         let top: f32 = weights.clone().max().into_scalar();
-        let end = end_point(&points, weights).reshape([1, 2, 1]);
+        let end = weighted_end_point(&points, weights).reshape([1, 2, 1]);
         let uniform = points.mean_dim(2); // [T, 2, 1]
         let loss: f32 = (uniform - end)
             .powi_scalar(2)

@@ -1,10 +1,11 @@
 //! What the issue-9 diagnostic examples share: a run's DAML learner from one of its
-//! checkpoints, and a video as policy observations.
+//! checkpoints, a video as policy observations, and the `end-point` loss's end point of a
+//! video's feature points `[T, 2, C]`.
 
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::{activation, Tensor, TensorData};
 use daml_core::{Frames, Observations};
 use daml_learners::{Daml, DamlState};
 use daml_pipeline::read_checkpoint;
@@ -46,4 +47,35 @@ pub fn video_observations(f: &Frames, state_dim: usize) -> Observations<B> {
         depth: None,
         state: Tensor::zeros([1, f.t, state_dim], &device),
     }
+}
+
+/// The squared motion `[C]` of each channel from the first frame to the last.
+pub fn motion(points: &Tensor<B, 3>) -> Tensor<B, 1> {
+    let [t, _, c] = points.dims();
+    let first = points.clone().narrow(0, 0, 1).reshape([2, c]);
+    let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
+    (last - first).powi_scalar(2).sum_dim(0).reshape([c])
+}
+
+/// The end point's weights `softmax(k m / s^2)` `[C]` from the squared motion `m` `[C]`.
+pub fn motion_weights(motion: Tensor<B, 1>, spread: f32, sharpness: f32) -> Tensor<B, 1> {
+    activation::softmax(motion.mul_scalar(sharpness / spread), 0)
+}
+
+/// The motion-weighted end point `[2, 1]`: the last frame's points under `weights` `[C]`.
+pub fn weighted_end_point(points: &Tensor<B, 3>, weights: Tensor<B, 1>) -> Tensor<B, 2> {
+    let [t, _, c] = points.dims();
+    let last = points.clone().narrow(0, t - 1, 1).reshape([2, c]);
+    (last * weights.reshape([1, c])).sum_dim(1)
+}
+
+/// The mean squared distance of the points from each frame's mean point (at least 1e-6).
+pub fn spread(points: &Tensor<B, 3>) -> f32 {
+    let centred = points.clone() - points.clone().mean_dim(2);
+    centred
+        .powi_scalar(2)
+        .sum_dim(1)
+        .mean()
+        .into_scalar()
+        .max(1e-6)
 }
