@@ -143,6 +143,21 @@ pub trait Policy<B: Backend> {
     /// `params` rows are either `1` (shared) or `N` (one row per demo of `obs`).
     fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B>;
 
+    /// [`Policy::forward`] with the action layers reading `given` (one `[N, P]` per entry of
+    /// [`Policy::aux_poses`], in that order) in place of the auxiliary pose predictions:
+    /// teacher forcing of the pose inputs in meta-training. The pose heads still predict
+    /// from what the policy sees, into [`PolicyOutput::poses`]. Default: a policy whose
+    /// action layers read no predicted poses has nothing to replace and ignores `given`.
+    fn forward_with_given_poses(
+        &self,
+        params: &ParamSet<B>,
+        obs: &Observations<B>,
+        given: &[Tensor<B, 2>],
+    ) -> PolicyOutput<B> {
+        let _ = given;
+        self.forward(params, obs)
+    }
+
     /// Behavioural-cloning loss per demo `[N]` (negative log-likelihood or regression
     /// loss, plus gripper cross-entropy), averaged over time.
     fn behaviour_cloning_loss(

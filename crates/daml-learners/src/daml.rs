@@ -84,6 +84,21 @@ pub struct DamlConfig {
     /// valid).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub zero_inner_state: bool,
+    /// The fraction of meta-training steps in which the policy's action layers read the
+    /// outer demos' true auxiliary poses instead of the pose heads' predictions (teacher
+    /// forcing, [`daml_core::Policy::forward_with_given_poses`]); the heads are still
+    /// supervised by the auxiliary loss in those steps. The forced steps are spread evenly
+    /// (step `s` is forced when `floor((s + 1) f) > floor(s f)`), so a run stays
+    /// deterministic. Validation and evaluation never force. Not in the paper: it teaches
+    /// the action to follow the pose input before the adaptation has learned to predict
+    /// the pose from the video. Default 0 (left out of the serialised config, so earlier
+    /// cache keys stay valid); needs an auxiliary pose head.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub pose_teacher_forcing: f32,
+}
+
+fn is_zero(v: &f32) -> bool {
+    *v == 0.0
 }
 
 fn is_one(v: &usize) -> bool {
@@ -106,6 +121,7 @@ impl Default for DamlConfig {
             seed: 0,
             task_threads: 1,
             zero_inner_state: false,
+            pose_teacher_forcing: 0.0,
         }
     }
 }
@@ -135,6 +151,17 @@ impl DamlConfig {
         if self.task_threads == 0 {
             return Err(LearnerError::Config(
                 "task_threads must be at least 1, got 0".into(),
+            ));
+        }
+        let f = self.pose_teacher_forcing;
+        if !(0.0..=1.0).contains(&f) {
+            return Err(LearnerError::Config(format!(
+                "pose_teacher_forcing must be a fraction in [0, 1], got {f}"
+            )));
+        }
+        if f > 0.0 && self.policy.aux_poses.is_empty() {
+            return Err(LearnerError::Config(
+                "pose_teacher_forcing needs an auxiliary pose head (policy.aux_poses)".into(),
             ));
         }
         if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
@@ -516,17 +543,36 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         }
     }
 
+    /// Whether the current meta-training step teaches the action layers with the true
+    /// poses ([`DamlConfig::pose_teacher_forcing`]).
+    fn pose_teacher_forced(&self) -> bool {
+        let f = f64::from(self.config.pose_teacher_forcing);
+        let s = self.step as f64;
+        ((s + 1.0) * f).floor() > (s * f).floor()
+    }
+
+    /// The meta-objective on the outer demos; with `teacher_forced`, the action layers read
+    /// the demos' true auxiliary poses.
     fn outer_loss<BB: Backend<Device = B::Device>>(
         &self,
         phi: &ParamSet<BB>,
         batch: &MetaBatch,
+        teacher_forced: bool,
     ) -> (Tensor<BB, 1>, Tensor<BB, 1>, Tensor<BB, 1>)
     where
         P: Policy<BB>,
     {
         let obs = batch.robot_observations::<BB>(&self.device);
         let targets = batch.robot_targets::<BB>(&self.device);
-        let mut out = self.policy.forward(phi, &obs);
+        let given: Vec<Tensor<BB, 2>> = if teacher_forced {
+            Policy::<BB>::aux_poses(&self.policy)
+                .iter()
+                .map_while(|kind| targets.pose(*kind).cloned())
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let mut out = self.policy.forward_with_given_poses(phi, &obs, &given);
         let bc = self.policy.behaviour_cloning_loss(&out, &targets).mean();
         if self.config.aux_first_frame_only {
             out.poses = out.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
@@ -657,7 +703,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             self.config.inner_steps,
             self.config.inner_grad_clip,
         )?;
-        let (meta, bc, aux) = self.outer_loss(&phi, batch);
+        let (meta, bc, aux) = self.outer_loss(&phi, batch, self.pose_teacher_forced());
         let stats = MetaStepStats {
             meta_loss: meta.clone().into_scalar().elem::<f64>(),
             bc_loss: bc.into_scalar().elem::<f64>(),
@@ -781,7 +827,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         batch: &MetaBatch,
     ) -> daml_core::Result<MetaStepStats> {
         self.check_batch(batch)?;
-        let (meta, bc, aux) = self.outer_loss(phi, batch);
+        let (meta, bc, aux) = self.outer_loss(phi, batch, false);
         Ok(MetaStepStats {
             meta_loss: meta.into_scalar().elem::<f64>(),
             bc_loss: bc.into_scalar().elem::<f64>(),

@@ -227,3 +227,58 @@ fn a_zero_inner_state_makes_the_mil_step_blind_to_the_inner_demos_states() {
     assert_eq!(gradients(true, &batch), gradients(true, &other));
     assert_ne!(gradients(false, &batch), gradients(false, &other));
 }
+
+#[test]
+fn with_pose_teacher_forcing_the_action_layers_read_the_demos_true_final_pose() {
+    let device = Default::default();
+    let batch = dummy_meta_batch(2, 4, 6, 2, 2, 23);
+    let mut moved = batch.clone();
+    for t in &mut moved.tasks {
+        t.robot.final_pose.iter_mut().for_each(|v| *v += 0.5);
+    }
+    // Without the pose loss, only the action layers can make the final pose matter. (The
+    // pose head still gets a gradient when forced: the inner step's loss reads the hidden
+    // layer, which reads the head's prediction on the human video.)
+    let gradients = |forcing: f32, batch: &daml_core::MetaBatch| {
+        let config = DamlConfig {
+            pose_teacher_forcing: forcing,
+            aux_weight: 0.0,
+            ..tiny_config("linear", 1)
+        };
+        let learner = Daml::<B>::new(config, &device).unwrap();
+        flat(&learner.meta_gradients(batch).unwrap())
+    };
+    let free = gradients(0.0, &batch);
+    assert_eq!(
+        free,
+        gradients(0.0, &moved),
+        "free: the true pose is unused"
+    );
+    let forced = gradients(1.0, &batch);
+    assert_ne!(
+        forced,
+        gradients(1.0, &moved),
+        "forced: the action reads it"
+    );
+    assert_ne!(forced, free);
+}
+
+#[test]
+fn pose_teacher_forcing_is_a_fraction_and_needs_a_pose_head() {
+    let device = Default::default();
+    for bad in [-0.1, 1.5, f32::NAN] {
+        let config = DamlConfig {
+            pose_teacher_forcing: bad,
+            ..tiny_config("linear", 1)
+        };
+        let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+        assert!(err.contains("pose_teacher_forcing"), "{err}");
+    }
+    let mut config = DamlConfig {
+        pose_teacher_forcing: 0.5,
+        ..tiny_config("linear", 1)
+    };
+    config.policy.aux_poses.clear();
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(err.contains("aux_poses"), "{err}");
+}

@@ -363,6 +363,15 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
     }
 
     fn forward(&self, params: &ParamSet<B>, obs: &Observations<B>) -> PolicyOutput<B> {
+        self.forward_with_given_poses(params, obs, &[])
+    }
+
+    fn forward_with_given_poses(
+        &self,
+        params: &ParamSet<B>,
+        obs: &Observations<B>,
+        given: &[Tensor<B, 2>],
+    ) -> PolicyOutput<B> {
         let (n, t) = obs.batch_dims();
         let mut x = obs.rgb.clone().permute([0, 2, 1, 3, 4]);
         let mut template_map = None;
@@ -415,7 +424,17 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             let [r, d] = b.dims();
             parts.push(b.reshape([r, 1, d]).expand([n, t, d]));
         }
-        parts.extend(poses.iter().cloned());
+        // The action layers read the given poses where there are (teacher forcing), else
+        // the heads' predictions.
+        parts.extend(poses.iter().enumerate().map(|(i, predicted)| {
+            given.get(i).map_or_else(
+                || predicted.clone(),
+                |g| {
+                    let [_, p] = g.dims();
+                    g.clone().reshape([n, 1, p]).expand([n, t, p])
+                },
+            )
+        }));
         let mut z = Tensor::cat(parts, 2);
         for &layer in &self.fc {
             z = activation::relu(Self::dense(params, z, layer));
