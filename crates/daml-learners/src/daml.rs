@@ -95,6 +95,17 @@ pub struct DamlConfig {
     /// cache keys stay valid); needs an auxiliary pose head.
     #[serde(skip_serializing_if = "is_zero")]
     pub pose_teacher_forcing: f32,
+    /// The meta-training step from which [`DamlConfig::pose_teacher_forcing`] applies
+    /// (default 0: from the start). Before it no step is forced; from it on the steps are
+    /// chosen by the same rule on the step count, so a run forced from step `s` takes the
+    /// same steps as one trained unforced to `s` and resumed with forcing. Not in the
+    /// paper. Left out of the serialised config when 0.
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub pose_teacher_forcing_from: u64,
+}
+
+fn is_zero_u64(v: &u64) -> bool {
+    *v == 0
 }
 
 fn is_zero(v: &f32) -> bool {
@@ -122,6 +133,7 @@ impl Default for DamlConfig {
             task_threads: 1,
             zero_inner_state: false,
             pose_teacher_forcing: 0.0,
+            pose_teacher_forcing_from: 0,
         }
     }
 }
@@ -157,6 +169,12 @@ impl DamlConfig {
         if !(0.0..=1.0).contains(&f) {
             return Err(LearnerError::Config(format!(
                 "pose_teacher_forcing must be a fraction in [0, 1], got {f}"
+            )));
+        }
+        if f == 0.0 && self.pose_teacher_forcing_from > 0 {
+            return Err(LearnerError::Config(format!(
+                "pose_teacher_forcing_from = {} without pose_teacher_forcing (a fraction above 0)",
+                self.pose_teacher_forcing_from
             )));
         }
         if f > 0.0 && self.policy.aux_poses.is_empty() {
@@ -546,6 +564,9 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     /// Whether the current meta-training step teaches the action layers with the true
     /// poses ([`DamlConfig::pose_teacher_forcing`]).
     fn pose_teacher_forced(&self) -> bool {
+        if self.step < self.config.pose_teacher_forcing_from {
+            return false;
+        }
         let f = f64::from(self.config.pose_teacher_forcing);
         let s = self.step as f64;
         ((s + 1.0) * f).floor() > (s * f).floor()

@@ -239,15 +239,17 @@ fn with_pose_teacher_forcing_the_action_layers_read_the_demos_true_final_pose() 
     // Without the pose loss, only the action layers can make the final pose matter. (The
     // pose head still gets a gradient when forced: the inner step's loss reads the hidden
     // layer, which reads the head's prediction on the human video.)
-    let gradients = |forcing: f32, batch: &daml_core::MetaBatch| {
+    let gradients_from = |forcing: f32, from: u64, batch: &daml_core::MetaBatch| {
         let config = DamlConfig {
             pose_teacher_forcing: forcing,
+            pose_teacher_forcing_from: from,
             aux_weight: 0.0,
             ..tiny_config("linear", 1)
         };
         let learner = Daml::<B>::new(config, &device).unwrap();
         flat(&learner.meta_gradients(batch).unwrap())
     };
+    let gradients = |forcing: f32, batch: &daml_core::MetaBatch| gradients_from(forcing, 0, batch);
     let free = gradients(0.0, &batch);
     assert_eq!(
         free,
@@ -261,6 +263,11 @@ fn with_pose_teacher_forcing_the_action_layers_read_the_demos_true_final_pose() 
         "forced: the action reads it"
     );
     assert_ne!(forced, free);
+    assert_eq!(
+        gradients_from(1.0, 1, &batch),
+        free,
+        "the first step comes before forcing from step 1"
+    );
 }
 
 #[test]
@@ -281,4 +288,10 @@ fn pose_teacher_forcing_is_a_fraction_and_needs_a_pose_head() {
     config.policy.aux_poses.clear();
     let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
     assert!(err.contains("aux_poses"), "{err}");
+    let config = DamlConfig {
+        pose_teacher_forcing_from: 100,
+        ..tiny_config("linear", 1)
+    };
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(err.contains("pose_teacher_forcing_from"), "{err}");
 }
