@@ -14,6 +14,7 @@
 //! host data (`Vec<f32>` with explicit shapes) so that simulation, storage and learning
 //! stay independent; [`MetaBatch::human_observations`] and friends turn them into tensors.
 
+pub mod atomic;
 pub mod config;
 pub mod demo;
 pub mod dummy;
@@ -25,6 +26,7 @@ pub mod params;
 pub mod policy;
 pub mod registry;
 
+pub use atomic::write_atomic;
 pub use config::{parse_json_config, parse_toml_config, read_toml_config};
 pub use demo::{
     robot_observations, robot_targets, DemoMeta, Frames, HumanDemo, MetaBatch, RobotDemo, Sequence,

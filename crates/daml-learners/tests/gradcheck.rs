@@ -295,3 +295,18 @@ fn pose_teacher_forcing_is_a_fraction_and_needs_a_pose_head() {
     let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
     assert!(err.contains("pose_teacher_forcing_from"), "{err}");
 }
+
+#[test]
+fn pose_teacher_forcing_of_a_contact_pose_the_demos_lack_is_an_error_naming_it() {
+    let device = Default::default();
+    let batch = dummy_meta_batch(2, 4, 6, 2, 2, 23);
+    assert!(batch.tasks[0].robot.contact_pose.is_none());
+    let mut config = DamlConfig {
+        pose_teacher_forcing: 0.5,
+        ..tiny_config("linear", 1)
+    };
+    config.policy.aux_poses = vec![AuxPose::Final, AuxPose::Contact];
+    let learner = Daml::<B>::new(config, &device).unwrap();
+    let err = learner.meta_gradients(&batch).err().unwrap().to_string();
+    assert!(err.contains("contact pose"), "{err}");
+}

@@ -78,8 +78,5 @@ pub fn save_safetensors(values: &ParamValues, path: &Path) -> Result<(), NnError
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| err(e.to_string()))?;
     let data = safetensors::serialize(views, None).map_err(|e| err(e.to_string()))?;
-    let tmp = path.with_extension("safetensors.tmp");
-    std::fs::write(&tmp, data)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| err(e.to_string()))
+    daml_core::write_atomic(path, &data).map_err(|e| err(e.to_string()))
 }

@@ -699,26 +699,7 @@ pub fn plot_learning_curve(run_dir: &Path) -> Result<PathBuf> {
 /// adaptation loss's psi prefixed `loss.`) to safetensors.
 pub fn export_safetensors(learner: &dyn MetaLearner, path: &Path) -> Result<()> {
     let all = learner.named_params()?;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map_or_else(|| "policy".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let r = daml_nn::weights::save_safetensors(&all, &tmp)
-        .map_err(PipelineError::from)
-        .and_then(|()| {
-            std::fs::rename(&tmp, path).map_err(|source| PipelineError::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-        });
-    if r.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    r
+    Ok(daml_nn::weights::save_safetensors(&all, path)?)
 }
 
 /// Validation of the current model: the mean meta-loss statistics, and how well the

@@ -107,7 +107,7 @@ fn colour(i: usize) -> RGBColor {
 /// coordinate, and for [`ChartConfig::log_y`] points with `y <= 0`, are skipped. The axes
 /// span the drawable points (a little padding on y; a degenerate range is widened).
 ///
-/// The file is written atomically (a hidden temporary file `.<name>.tmp-<pid>-<n>` in the
+/// The file is written atomically (a hidden temporary file `.<name>.<random>.tmp` in the
 /// same directory, renamed into place); on error no new file is left behind.
 ///
 /// # Errors
