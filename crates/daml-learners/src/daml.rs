@@ -636,12 +636,11 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
                 first.robot.final_pose.len(),
             ));
         }
-        let forces_contact = self.config.pose_teacher_forcing > 0.0
-            && p.aux_poses.contains(&daml_core::AuxPose::Contact);
-        if forces_contact && first.robot.contact_pose.is_none() {
+        if p.aux_poses.contains(&daml_core::AuxPose::Contact) && first.robot.contact_pose.is_none()
+        {
             return Err(CoreError::shape(
                 "meta-batch contact pose",
-                "present (pose_teacher_forcing feeds the demos' contact pose to the action layers)",
+                "present (the policy predicts a contact pose)",
                 "absent",
             ));
         }
