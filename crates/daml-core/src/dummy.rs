@@ -77,7 +77,7 @@ impl<B: Backend> Policy<B> for DummyPolicy {
             .reshape([n, t, c, h * w])
             .mean_dim(3)
             .reshape([n, t, c]);
-        let x = Tensor::cat(vec![features.clone(), obs.state.clone()], 2);
+        let x = crate::concat::cat(vec![features.clone(), obs.state.clone()], 2);
         debug_assert_eq!(x.dims()[2], self.channels + self.state_dim);
         let hidden = relu(x.matmul(params.get(0)) + params.get(1));
         let mean = hidden.clone().matmul(params.get(2)) + params.get(3);

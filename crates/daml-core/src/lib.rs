@@ -15,6 +15,7 @@
 //! stay independent; [`MetaBatch::human_observations`] and friends turn them into tensors.
 
 pub mod atomic;
+pub mod concat;
 pub mod config;
 pub mod demo;
 pub mod dummy;

@@ -167,7 +167,7 @@ impl ChannelTemporalLoss {
             parts.push(context.reshape([n, 1, t, k]).expand([n, c, t, k]));
         }
         let d = POINT_INPUTS + self.config.context_dim;
-        Tensor::cat(parts, 3).reshape([n * c, t, d])
+        daml_core::concat::cat(parts, 3).reshape([n * c, t, d])
     }
 }
 

@@ -78,7 +78,7 @@ impl<B: Backend> AdaptationLoss<B> for LinearLoss {
 
     fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
         let [n, t, _] = input.features.dims();
-        let z = Tensor::cat(vec![input.features.clone(), input.hidden.clone()], 2);
+        let z = daml_core::concat::cat(vec![input.features.clone(), input.hidden.clone()], 2);
         let [_, _, i] = z.dims();
         let w = psi.tensors()[0].clone().reshape([i, self.outputs]);
         let b = psi.tensors()[1].clone().reshape([1, self.outputs]);

@@ -176,7 +176,7 @@ impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
             let mut x = match head {
                 Head::Features if self.config.pairwise_distances => {
                     let f = input.features.clone();
-                    Tensor::cat(vec![f.clone(), pairwise_squared_distances(f)], 2)
+                    daml_core::concat::cat(vec![f.clone(), pairwise_squared_distances(f)], 2)
                 }
                 Head::Features => input.features.clone(),
                 Head::Hidden => input.hidden.clone(),

@@ -138,7 +138,7 @@ pub fn spatial_soft_argmax_null<B: Backend>(
         .add_scalar(((h * w) as f32).ln())
         .reshape([r, c, 1, 1])
         .expand([n, c, t, 1]);
-    let logits = Tensor::cat(vec![x.reshape([n, c, t, h * w]), null], 3);
+    let logits = daml_core::concat::cat(vec![x.reshape([n, c, t, h * w]), null], 3);
     let probs = activation::softmax(logits, 3).narrow(3, 0, h * w);
     let grid = pixel_grid::<B>(h, w, &probs.device());
     let points = probs.matmul(grid.reshape([1, 1, h * w, 2]));
@@ -216,7 +216,7 @@ pub fn temporal_conv<B: Backend>(
             .map(|k| xp.clone().slice([0..n, k..k + t, 0..i]))
             .collect();
         // [N, T, k, I] -> [N, T, k*I]
-        Tensor::stack::<4>(taps, 2).reshape([n, t, kernel * i])
+        daml_core::concat::stack::<_, _, 4>(taps, 2).reshape([n, t, kernel * i])
     };
     let y = cols
         .reshape([n * t, kernel * i])

@@ -217,7 +217,7 @@ pub fn im2col_reference<B: Backend>(frames: Tensor<B, 5>, spec: PatchSpec) -> Te
         .map(|tap| padded.clone().slice(tap_window(&spec, tap / k, tap % k)))
         .collect();
     // [N, C, k*k, T, Ho, Wo]
-    Tensor::stack::<6>(taps, 2).reshape(spec.cols_shape())
+    daml_core::concat::stack::<_, _, 6>(taps, 2).reshape(spec.cols_shape())
 }
 
 /// col2im from burn tensor ops (the default [`PatchBackend::col2im`]), the adjoint of

@@ -83,7 +83,7 @@ pub fn attended_point<B: Backend>(features: Tensor<B, 3>, weights: Tensor<B, 2>)
     let weights = weights.reshape([r, 1, c]);
     let x = features.clone().slice([0..n, 0..t, 0..c]);
     let y = features.slice([0..n, 0..t, c..f]);
-    Tensor::cat(
+    daml_core::concat::cat(
         vec![(x * weights.clone()).sum_dim(2), (y * weights).sum_dim(2)],
         2,
     )
@@ -380,7 +380,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             if i == 0 {
                 if let (Some(d), Some(depth)) = (&self.depth, &obs.depth) {
                     let dx = Self::conv_block(params, depth.clone().permute([0, 2, 1, 3, 4]), d);
-                    x = Tensor::cat(vec![x, dx], 1);
+                    x = daml_core::concat::cat(vec![x, dx], 1);
                 }
                 template_map = self
                     .pose_template
@@ -398,7 +398,8 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
             // [R, C] -> [R, 1, 2C]: the same gate on a channel's x and y.
             let gate = params.tensors()[g].clone();
             let [r, c] = gate.dims();
-            features = features * Tensor::cat(vec![gate.clone(), gate], 1).reshape([r, 1, 2 * c]);
+            features = features
+                * daml_core::concat::cat(vec![gate.clone(), gate], 1).reshape([r, 1, 2 * c]);
         }
         let attention = self
             .pose_attention
@@ -435,7 +436,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                 },
             )
         }));
-        let mut z = Tensor::cat(parts, 2);
+        let mut z = daml_core::concat::cat(parts, 2);
         for &layer in &self.fc {
             z = activation::relu(Self::dense(params, z, layer));
         }

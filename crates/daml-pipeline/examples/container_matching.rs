@@ -332,7 +332,7 @@ impl<B: PatchBackend> Matcher<B> {
     fn points(&self, frames: Vec<Tensor<B, 4>>) -> Vec<Tensor<B, 2>> {
         let k = frames.len();
         let [n, c, h, w] = frames[0].dims();
-        let all = Tensor::cat(frames, 0).reshape([k * n, 1, c, h, w]);
+        let all = daml_core::concat::cat(frames, 0).reshape([k * n, 1, c, h, w]);
         let points = self.encoder.forward(all, None); // [KN, 1, F]
         let f = points.dims()[2];
         let points = points.reshape([k * n, f]);
@@ -371,7 +371,7 @@ impl<B: PatchBackend> Matcher<B> {
                 activation::softmax(motion * log_k.val().exp().reshape([1, 1, 1]), 1)
             }
             _ => {
-                let mut z = Tensor::cat(vec![human, robot], 1);
+                let mut z = daml_core::concat::cat(vec![human, robot], 1);
                 for layer in &self.hidden {
                     z = activation::relu(layer.forward(z));
                 }
@@ -381,7 +381,7 @@ impl<B: PatchBackend> Matcher<B> {
         let rp = per_channel(robot);
         let reference = (hp.clone() * weights).sum_dim(1); // [N, 1, 2]
         let offsets = hp.clone() - reference;
-        let mut z = Tensor::cat(vec![hp, rp.clone(), offsets], 2); // [N, C, 6]
+        let mut z = daml_core::concat::cat(vec![hp, rp.clone(), offsets], 2); // [N, C, 6]
         for (i, layer) in self.hidden.iter().enumerate() {
             z = layer.forward(z);
             if i + 1 < self.hidden.len() {

@@ -140,7 +140,7 @@ impl<B: PatchBackend> BaselineNet<B> for ContextualNet<B> {
         let mut parts = vec![features.clone(), obs.state.clone()];
         parts.extend(poses.iter().cloned());
         parts.push(goal);
-        let mut z = Tensor::cat(parts, 2);
+        let mut z = daml_core::concat::cat(parts, 2);
         for layer in &self.fc {
             z = activation::relu(layer.forward(z));
         }

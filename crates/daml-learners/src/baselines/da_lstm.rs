@@ -99,7 +99,7 @@ impl<B: PatchBackend> DaLstmNet<B> {
         let poses = self.heads.poses(features.clone());
         let mut parts = vec![features.clone(), obs.state.clone()];
         parts.extend(poses.iter().cloned());
-        (Tensor::cat(parts, 2), features, poses)
+        (daml_core::concat::cat(parts, 2), features, poses)
     }
 }
 

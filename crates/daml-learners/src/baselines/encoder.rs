@@ -133,7 +133,7 @@ impl<B: PatchBackend> Encoder<B> {
                         self.depth_norm.as_ref(),
                         d.clone().permute([0, 2, 1, 3, 4]),
                     );
-                    x = Tensor::cat(vec![x, dx], 1);
+                    x = daml_core::concat::cat(vec![x, dx], 1);
                 }
             }
         }

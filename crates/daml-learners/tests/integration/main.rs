@@ -11,6 +11,7 @@
 
 mod support;
 
+mod concurrent_backward;
 mod config_errors;
 mod conformance;
 mod registry;
