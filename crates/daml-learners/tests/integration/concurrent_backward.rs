@@ -5,10 +5,11 @@
 //!
 //! Sweeper threads call `backward()` on tiny graphs of their own as fast as they can, as
 //! the other part of a split meta-batch (`task_threads`) or another cell (`table1 --jobs`)
-//! does. Each test has a twin, ignored, that shows the race without the fix:
+//! does. The leaf test has an ignored twin that shows the race with a plain `Tensor::cat`:
 //! `cargo test -p daml-learners --test integration concurrent_backward -- --ignored`
-//! (measured without the fix: 150-530 of 600 leaf rounds lost a part of their gradient,
-//! and 30 of the 60 meta-gradients below differed from the one computed alone).
+//! (measured: 150-530 of 600 rounds lost a part of their gradient). With the clone in
+//! `daml_core::concat::cat` removed by hand, 30 of the 60 meta-gradients below differed
+//! from the one computed alone.
 
 use burn_autodiff::Autodiff;
 use burn_ndarray::NdArray;
