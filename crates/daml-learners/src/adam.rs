@@ -3,8 +3,10 @@
 use burn_tensor::{backend::Backend, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-/// Adam hyper-parameters (defaults: lr 1e-3, betas 0.9 / 0.999, eps 1e-8).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+use crate::LrSchedule;
+
+/// Adam hyper-parameters (defaults: lr 1e-3, betas 0.9 / 0.999, eps 1e-8, no schedule).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdamConfig {
     /// Learning rate (the paper's beta).
@@ -15,6 +17,9 @@ pub struct AdamConfig {
     pub beta2: f64,
     /// Denominator epsilon.
     pub eps: f64,
+    /// Later learning rates (see [`LrSchedule`]; default none: `lr` throughout).
+    #[serde(skip_serializing_if = "LrSchedule::is_empty")]
+    pub schedule: LrSchedule,
 }
 
 impl Default for AdamConfig {
@@ -24,6 +29,7 @@ impl Default for AdamConfig {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            schedule: LrSchedule::default(),
         }
     }
 }
@@ -62,8 +68,9 @@ impl<B: Backend> Adam<B> {
 
     /// One update of every parameter with its gradient.
     pub fn step(&mut self, params: &mut [Tensor<B, 2>], grads: Vec<Tensor<B, 2>>) {
+        let lr = self.config.schedule.lr_at(self.config.lr, self.t);
         self.t += 1;
-        let c = self.config;
+        let c = &self.config;
         let bc1 = 1.0 - c.beta1.powi(self.t as i32);
         let bc2 = 1.0 - c.beta2.powi(self.t as i32);
         for (i, g) in grads.into_iter().enumerate() {
@@ -72,7 +79,7 @@ impl<B: Backend> Adam<B> {
                 self.v[i].clone().mul_scalar(c.beta2) + g.powi_scalar(2).mul_scalar(1.0 - c.beta2);
             let update =
                 m.clone().div_scalar(bc1) / v.clone().div_scalar(bc2).sqrt().add_scalar(c.eps);
-            params[i] = params[i].clone() - update.mul_scalar(c.lr);
+            params[i] = params[i].clone() - update.mul_scalar(lr);
             self.m[i] = m;
             self.v[i] = v;
         }
@@ -125,5 +132,41 @@ impl<B: Backend> Adam<B> {
             v,
             t: state.t,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::LrStep;
+    use burn_ndarray::NdArray;
+
+    /// With a constant gradient Adam's normalised update is 1 at every step, so each step
+    /// moves the parameter by the rate in force: 1.0 for the first two, then 0.25.
+    #[test]
+    fn steps_follow_the_schedule() {
+        let device = Default::default();
+        let config = AdamConfig {
+            lr: 1.0,
+            eps: 0.0,
+            schedule: LrSchedule(vec![LrStep { from: 2, lr: 0.25 }]),
+            ..AdamConfig::default()
+        };
+        let mut params = vec![Tensor::<NdArray, 2>::zeros([1, 1], &device)];
+        let mut adam = Adam::new(config.clone(), &params);
+        let mut seen = Vec::new();
+        for _ in 0..4 {
+            let grad = Tensor::<NdArray, 2>::ones([1, 1], &device);
+            adam.step(&mut params, vec![grad]);
+            seen.push(params[0].clone().into_scalar());
+        }
+        let expected = [-1.0, -2.0, -2.25, -2.5];
+        for (s, e) in seen.iter().zip(expected) {
+            assert!((s - e).abs() < 1e-5, "{seen:?} against {expected:?}");
+        }
+        // A restored state carries on at the scheduled rate.
+        let mut resumed = Adam::from_state(config, &adam.state(), &params).unwrap();
+        resumed.step(&mut params, vec![Tensor::ones([1, 1], &device)]);
+        assert!((params[0].clone().into_scalar() + 2.75).abs() < 1e-5);
     }
 }

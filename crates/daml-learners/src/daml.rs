@@ -185,6 +185,10 @@ impl DamlConfig {
                 self.adam.lr
             )));
         }
+        self.adam
+            .schedule
+            .validate("adam.schedule")
+            .map_err(LearnerError::Config)?;
         Ok(())
     }
 }
@@ -469,7 +473,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
                 device,
             ));
         }
-        let adam = Adam::new(config.adam, &params);
+        let adam = Adam::new(config.adam.clone(), &params);
         Ok(Daml {
             config,
             policy,
@@ -830,9 +834,12 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
                 &self.device,
             ));
         }
-        self.adam = Adam::from_state(self.config.adam, &state.adam, &params).ok_or_else(|| {
-            LearnerError::Config("checkpoint optimiser state does not fit the parameters".into())
-        })?;
+        self.adam =
+            Adam::from_state(self.config.adam.clone(), &state.adam, &params).ok_or_else(|| {
+                LearnerError::Config(
+                    "checkpoint optimiser state does not fit the parameters".into(),
+                )
+            })?;
         self.params = params;
         self.step = state.step;
         Ok(())

@@ -15,6 +15,7 @@
 mod adam;
 pub mod baselines;
 mod daml;
+mod lr_schedule;
 mod observation;
 mod registry;
 
@@ -23,6 +24,7 @@ pub use baselines::contextual::{build_contextual, ContextualConfig};
 pub use baselines::da_lstm::{build_da_lstm, DaLstmConfig};
 pub use baselines::learner::{BaselineAdamConfig, BaselineState};
 pub use daml::{AdaptedDaml, Daml, DamlConfig, DamlState, LossSelection, MetaGradients};
+pub use lr_schedule::{LrSchedule, LrStep};
 pub use registry::{
     build_daml, builtin_learners, fit_policy, policy_shapes, register_builtin, LearnerConstructor,
     LearnerSpec, BUILTIN_LEARNERS,

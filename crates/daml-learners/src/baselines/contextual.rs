@@ -168,7 +168,7 @@ pub fn build_contextual<B: PatchBackend>(
         name: "contextual",
         policy: config.policy.clone(),
         aux_weight: config.aux_weight,
-        adam: config.adam,
+        adam: config.adam.clone(),
         seed: config.seed,
         options: resolved_options(&config)?,
     };

@@ -185,7 +185,7 @@ pub fn build_da_lstm<B: PatchBackend>(
         name: "da-lstm",
         policy: config.policy.clone(),
         aux_weight: config.aux_weight,
-        adam: config.adam,
+        adam: config.adam.clone(),
         seed: config.seed,
         options: resolved_options(&config)?,
     };

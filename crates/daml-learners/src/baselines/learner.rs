@@ -27,12 +27,12 @@ use daml_core::{
 use daml_nn::{ActionHeadConfig, ConvPolicy, FirstConvInit, PatchBackend, PolicyConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::LearnerError;
+use crate::{LearnerError, LrSchedule};
 
 /// Adam as the paper trains its baselines: "the Adam optimizer with default
 /// hyperparameters" (Kingma and Ba's: learning rate 1e-3, betas 0.9 and 0.999, epsilon
-/// 1e-8; burn's own default epsilon is 1e-5).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// 1e-8; burn's own default epsilon is 1e-5), no schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BaselineAdamConfig {
     /// Learning rate (default 1e-3).
@@ -43,6 +43,9 @@ pub struct BaselineAdamConfig {
     pub beta_2: f32,
     /// Added to the root of the second moment (default 1e-8).
     pub epsilon: f32,
+    /// Later learning rates (see [`LrSchedule`]; default none: `lr` throughout).
+    #[serde(skip_serializing_if = "LrSchedule::is_empty")]
+    pub schedule: LrSchedule,
 }
 
 impl Default for BaselineAdamConfig {
@@ -52,6 +55,7 @@ impl Default for BaselineAdamConfig {
             beta_1: 0.9,
             beta_2: 0.999,
             epsilon: 1e-8,
+            schedule: LrSchedule::default(),
         }
     }
 }
@@ -75,7 +79,9 @@ impl BaselineAdamConfig {
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
             return bad("epsilon", self.epsilon as f64);
         }
-        Ok(())
+        self.schedule
+            .validate("adam.schedule")
+            .map_err(|e| LearnerError::Config(format!("options of learner '{learner}': {e}")))
     }
 
     fn burn(&self) -> BurnAdamConfig {
@@ -632,7 +638,7 @@ where
                 });
             }
         }
-        let lr = c.adam.lr;
+        let lr = c.adam.schedule.lr_at(c.adam.lr, self.step);
         self.net = self.optim.step(lr, self.net.clone(), grads);
         self.step += 1;
         Ok(stats(meta_value, bc, aux, Some(grad_norm)))
