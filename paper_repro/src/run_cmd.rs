@@ -118,6 +118,11 @@ pub struct EvalArgs {
     /// Control steps per episode (default: the scene's, the length of its demos).
     #[arg(long)]
     episode_steps: Option<usize>,
+    /// A diagnostic, not the paper's PR2 protocol: the arm first goes to the final pose the
+    /// adapted policy predicts on the first frame, then the policy's own actions drive it
+    /// (needs a final-pose head; teleoperated demos' policies).
+    #[arg(long)]
+    reach_final_pose: bool,
     /// Domain of the conditioning demo: human-same-view (Table 1), human-other-room (Table
     /// 2), robot (Table 3: a robot demo, whose actions only a learner with the bc loss reads).
     #[arg(long, default_value = "human-same-view")]
@@ -336,6 +341,7 @@ impl OnBackend for EvalArgs {
             seed: a.seed,
             controls: !a.no_controls,
             episode_steps: a.episode_steps,
+            reach_final_pose: a.reach_final_pose,
             domain: a.domain,
             background: a.background,
             texture_draws: a.texture_draws,

@@ -117,6 +117,15 @@ pub struct EvalConfig {
     /// default, so the fingerprints of cells made before the option existed stay valid.
     #[serde(skip_serializing_if = "PoseProtocol::is_default")]
     pub pose_control: PoseProtocol,
+    /// For teleoperated demos' policies: the arm first goes to the pose the policy predicts
+    /// on the first frame with its first auxiliary pose head (placing: the final pose), as
+    /// `pose_control`'s reach stage with the gripper closed, then the policy's own actions
+    /// drive it (`daml_sim::ActionInterface::ReachThenNative`; a policy without a pose head
+    /// starts with its own actions). The paper's Sawyer protocol begins this way; its PR2
+    /// rows do not, so this is a diagnostic of how many failures are control on the way to
+    /// a correctly predicted place. Default false (left out of the serialised settings).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reach_final_pose: bool,
     /// Draws of the held-out textures per held-out object in a textured scene (sim-push;
     /// default 1: each held-out task as the simulator lists it). With `n`, the held-out
     /// tasks are the simulator's, then the same objects with each object's texture drawn
@@ -182,6 +191,7 @@ impl Default for EvalConfig {
             episode_steps: None,
             background: EvalBackground::Split,
             pose_control: PoseProtocol::default(),
+            reach_final_pose: false,
             texture_draws: 1,
         }
     }
@@ -292,6 +302,11 @@ pub struct EpisodeResult {
     /// Library id of the chosen object or container.
     #[serde(default)]
     pub chosen_id: Option<u32>,
+    /// Where the target stood at the start, on the table (metres; x away from the robot,
+    /// y to its left): the target container's centre, or the target object's start. Splits
+    /// the failures by the target's place in the scene.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_start: Option<[f64; 2]>,
     /// `success`, `misidentified-task` or `control-failure`.
     pub outcome: String,
     /// What the success check measured.
@@ -394,6 +409,17 @@ fn subsample(demo: &HumanDemo, t: usize) -> Result<HumanDemo> {
         depth: demo.depth.as_ref().map(|d| pick(d, false)).transpose()?,
         meta: demo.meta.clone(),
     })
+}
+
+/// The target's start on the table ([`EpisodeResult::target_start`]): container 0 where
+/// the scene has containers, else object 0.
+fn target_start(world: &World) -> [f64; 2] {
+    if world.container_count() > 0 {
+        world.container(0).0
+    } else {
+        let p = world.object_start(0);
+        [p[0], p[1]]
+    }
 }
 
 /// A closed-loop episode that also records what a robot demo holds (frames, depth, states,
@@ -732,9 +758,14 @@ impl ClosedLoop {
         })
     }
 
-    /// The same world with `protocol` for pose actions (the default one otherwise).
-    pub(crate) fn with_pose_protocol(self, protocol: PoseProtocol) -> Self {
-        let actions = ActionInterface::for_demos(self.source.demo_kind(), protocol);
+    /// The same world with `protocol` for pose actions (the default one otherwise), and with
+    /// `reach_first`, a teleoperated policy's actions after the protocol's reach stage
+    /// ([`EvalConfig::reach_final_pose`]).
+    pub(crate) fn with_pose_protocol(self, protocol: PoseProtocol, reach_first: bool) -> Self {
+        let actions = match ActionInterface::for_demos(self.source.demo_kind(), protocol) {
+            ActionInterface::Native if reach_first => ActionInterface::ReachThenNative(protocol),
+            other => other,
+        };
         ClosedLoop { actions, ..self }
     }
 
@@ -805,6 +836,7 @@ impl ClosedLoop {
                         &self.rollout_sim,
                         episode,
                     )?;
+                    let target_start = target_start(&world);
                     let record = condition == Condition::Adapted
                         && recording.as_ref().is_some_and(|r| r.gifs > 0);
                     let shown = shown.as_ref().filter(|_| record);
@@ -835,6 +867,7 @@ impl ClosedLoop {
                         target_index: TARGET_INDEX,
                         chosen,
                         chosen_id: world.chosen_id(),
+                        target_start: Some(target_start),
                         outcome: match outcome.kind {
                             OutcomeKind::Success => "success",
                             OutcomeKind::MisidentifiedTask => "misidentified-task",
@@ -984,7 +1017,7 @@ pub fn evaluate<B: PatchBackend>(
         ckpt.config.sampler.frames,
         config.episode_steps,
     )?
-    .with_pose_protocol(config.pose_control);
+    .with_pose_protocol(config.pose_control, config.reach_final_pose);
     let mut tasks = texture_draws(
         &world.tasks(Split::Test, None)?,
         config.texture_draws,
@@ -1141,11 +1174,16 @@ mod tests {
         };
         let configured = ClosedLoop::new(SceneKind::Placing, "sawyer", &shapes, 4, None)
             .unwrap()
-            .with_pose_protocol(custom);
+            .with_pose_protocol(custom, true);
         assert_eq!(
             configured.actions,
-            ActionInterface::GripperPointPoses(custom)
+            ActionInterface::GripperPointPoses(custom),
+            "a pose-action policy keeps its protocol"
         );
+        let reaching = ClosedLoop::new(SceneKind::Placing, "pr2", &shapes, 4, None)
+            .unwrap()
+            .with_pose_protocol(custom, true);
+        assert_eq!(reaching.actions, ActionInterface::ReachThenNative(custom));
         // Left out of the serialised settings at its default; parsed with its defaults.
         let json = serde_json::to_string(&EvalConfig::default()).unwrap();
         assert!(!json.contains("pose_control"), "{json}");
@@ -1260,6 +1298,7 @@ mod tests {
             target_index: TARGET_INDEX,
             chosen,
             chosen_id: None,
+            target_start: None,
             outcome: String::new(),
             reason: String::new(),
             steps: 0,

@@ -190,6 +190,11 @@ pub struct RolloutValidation {
     /// fingerprints of runs made before the option existed stay valid.
     #[serde(skip_serializing_if = "is_same_view")]
     pub domain: daml_data::Domain,
+    /// Roll out as the evaluation's `reach_final_pose` does: the arm first goes to the
+    /// final pose the adapted policy predicts on the first frame, then the policy drives it
+    /// (default false; left out of the serialised settings when false).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub reach_final_pose: bool,
 }
 
 fn is_same_view(domain: &daml_data::Domain) -> bool {
@@ -204,6 +209,7 @@ impl Default for RolloutValidation {
             max_tasks: None,
             seed: 2000,
             domain: daml_data::Domain::HumanSameView,
+            reach_final_pose: false,
         }
     }
 }
@@ -832,7 +838,11 @@ fn closed_loop_validation(
         &learner.shapes(),
         config.sampler.frames,
         None,
-    )?;
+    )?
+    .with_pose_protocol(
+        daml_sim::PoseProtocol::default(),
+        config.rollouts.reach_final_pose,
+    );
     let tasks = world.tasks(daml_sim::Split::Validation, config.rollouts.max_tasks)?;
     Ok(Some((world, tasks)))
 }

@@ -127,6 +127,16 @@ pub struct DataConfig {
     /// valid.
     #[serde(skip_serializing_if = "is_default_robot")]
     pub robot: String,
+    /// Noise on the velocity the expert executes while recording the robot demos, m/s per
+    /// axis (default 0; see [`SimConfig::expert_noise`]). Left out of the serialised settings
+    /// when 0, so dataset hashes and cell fingerprints made before the option existed stay
+    /// valid.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub expert_noise: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The robot of [`DataConfig::default`].
@@ -149,6 +159,7 @@ impl Default for DataConfig {
             seed: 0,
             training_tasks: TrainingTasks::PerTarget,
             robot: DEFAULT_ROBOT.into(),
+            expert_noise: 0.0,
         }
     }
 }
@@ -667,6 +678,7 @@ pub fn ensure_dataset(
                 width: data.width,
                 height: data.height,
             },
+            expert_noise: data.expert_noise,
             ..SimConfig::default()
         },
         human_domains: Some(data.human_domains.clone()),

@@ -29,6 +29,19 @@ pub struct SimConfig {
     /// Half-width of the uniform lighting noise of the other-room domain (default 0.3, the
     /// paper's colour augmentation range).
     pub lighting_noise: f32,
+    /// Standard deviation (m/s, per axis) of Gaussian noise added to the linear velocity the
+    /// scripted expert *executes* while recording a teleoperated robot demo; the demo keeps
+    /// the expert's clean command at each state it visits (noise injection after DART,
+    /// Laskey et al. 2017). The expert is closed loop, so the demos then show how to come
+    /// back from the small errors a cloned policy makes. Not in the paper. Default 0 (no
+    /// noise; left out of the serialised settings, so earlier dataset keys stay valid).
+    /// Joint-velocity scenes (sim-push) and human demos ignore it.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub expert_noise: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for SimConfig {
@@ -42,6 +55,7 @@ impl Default for SimConfig {
             max_angular_speed: 1.0,
             damping: 0.02,
             lighting_noise: 0.3,
+            expert_noise: 0.0,
         }
     }
 }
@@ -76,6 +90,12 @@ impl SimConfig {
             return bad(format!(
                 "lighting_noise {} outside [0, 1]",
                 self.lighting_noise
+            ));
+        }
+        if !(self.expert_noise >= 0.0 && self.expert_noise <= self.max_linear_speed) {
+            return bad(format!(
+                "expert_noise {} outside [0, max_linear_speed = {}]",
+                self.expert_noise, self.max_linear_speed
             ));
         }
         Ok(())

@@ -108,6 +108,12 @@ pub enum ActionInterface {
     /// The action is a commanded tool pose as 9-D gripper points (kinesthetic demos): driven
     /// by a [`PoseFollower`] under the protocol.
     GripperPointPoses(PoseProtocol),
+    /// The scene's own control (teleoperated demos) after the protocol's reach stage: the
+    /// arm first goes to the final pose the policy predicted on the first frame, then the
+    /// policy's actions are applied as they are ([`PoseFollower::then_native`]). Not in the
+    /// paper for the PR2; a test of how much of a policy's failure is control on the way to
+    /// the place it has identified.
+    ReachThenNative(PoseProtocol),
 }
 
 impl ActionInterface {
@@ -127,6 +133,9 @@ impl ActionInterface {
             follower: match self {
                 ActionInterface::Native => None,
                 ActionInterface::GripperPointPoses(p) => Some(PoseFollower::new(world, *p)),
+                ActionInterface::ReachThenNative(p) => {
+                    Some(PoseFollower::new(world, *p).then_native())
+                }
             },
         }
     }
@@ -173,6 +182,8 @@ pub struct PoseFollower {
     stage: PoseStage,
     goal: Option<Pose>,
     steps_in_stage: usize,
+    /// After the reach stage, pass the policy's actions through unchanged.
+    native_after_reach: bool,
 }
 
 impl PoseFollower {
@@ -191,6 +202,16 @@ impl PoseFollower {
             stage: PoseStage::Reach,
             goal: None,
             steps_in_stage: 0,
+            native_after_reach: false,
+        }
+    }
+
+    /// The same follower for a policy whose actions are the scene's own control: after the
+    /// reach stage its actions are applied as they are ([`ActionInterface::ReachThenNative`]).
+    pub fn then_native(self) -> Self {
+        PoseFollower {
+            native_after_reach: true,
+            ..self
         }
     }
 
@@ -230,6 +251,9 @@ impl PoseFollower {
                 }
                 _ => self.next_stage(PoseStage::Follow),
             }
+        }
+        if self.native_after_reach {
+            return Ok(action.clone());
         }
         if self.stage == PoseStage::Follow {
             let opens = action.gripper_close == Some(false);

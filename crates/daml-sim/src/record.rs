@@ -2,6 +2,8 @@
 //! rollouts of any policy.
 
 use daml_core::{Action, AdaptedPolicy, DemoMeta, Frames, HumanDemo, RobotDemo, Sequence};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::SimConfig;
@@ -100,6 +102,16 @@ pub fn run_expert(world: &mut World) -> Result<Outcome> {
 
 /// One expert step; returns the action a policy would have had to output.
 fn step_expert(world: &mut World, expert: &mut Expert) -> Result<Action> {
+    step_expert_with_noise(world, expert, None)
+}
+
+/// One expert step that executes its linear velocity plus `noise` (m/s; twist control
+/// only) and returns the clean command ([`SimConfig::expert_noise`]).
+fn step_expert_with_noise(
+    world: &mut World,
+    expert: &mut Expert,
+    noise: Option<[f64; 3]>,
+) -> Result<Action> {
     let cmd = expert.command(world)?;
     let gripper_close = if world.scene().has_gripper_action() {
         Some(cmd.gripper_close.unwrap_or(world.last_gripper_close))
@@ -121,8 +133,12 @@ fn step_expert(world: &mut World, expert: &mut Expert) -> Result<Action> {
         let mut t = cmd.twist;
         clamp(&mut t.linear, world.config().max_linear_speed);
         clamp(&mut t.angular, world.config().max_angular_speed);
-        world.step_twist(&t, gripper_close)?;
         let command = t.to_array().iter().map(|v| *v as f32).collect();
+        if let Some(n) = noise {
+            (0..3).for_each(|i| t.linear[i] += n[i]);
+            clamp(&mut t.linear, world.config().max_linear_speed);
+        }
+        world.step_twist(&t, gripper_close)?;
         Ok(Action {
             command,
             gripper_close,
@@ -130,6 +146,47 @@ fn step_expert(world: &mut World, expert: &mut Expert) -> Result<Action> {
         })
     }
 }
+
+/// The Gaussian velocity noise of a recording ([`SimConfig::expert_noise`]), seeded by the
+/// episode: none for a kinesthetic demo, a joint-velocity scene or a zero setting.
+struct ExpertNoise {
+    std: f64,
+    rng: Option<ChaCha8Rng>,
+}
+
+impl ExpertNoise {
+    fn for_world(world: &World, kind: RobotDemoKind) -> Self {
+        let std = world.config().expert_noise;
+        let applies = std > 0.0
+            && kind == RobotDemoKind::Teleoperated
+            && world.scene.control() != Control::JointVelocities;
+        let rng = applies.then(|| {
+            let mut rng = ChaCha8Rng::seed_from_u64(world.seed());
+            rng.set_stream(NOISE_STREAM);
+            rng
+        });
+        ExpertNoise { std, rng }
+    }
+
+    /// Three standard normal draws (Box-Muller) times the deviation; none without noise.
+    fn draw(&mut self) -> Option<[f64; 3]> {
+        let rng = self.rng.as_mut()?;
+        let mut normal = || {
+            let u: f64 = 1.0 - rng.random::<f64>();
+            let v: f64 = rng.random::<f64>();
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        Some([
+            normal() * self.std,
+            normal() * self.std,
+            normal() * self.std,
+        ])
+    }
+}
+
+/// The stream of the episode's seed that the expert noise draws from (the world's own
+/// draws use the default stream).
+const NOISE_STREAM: u64 = 7;
 
 fn clamp(v: &mut [f64; 3], max: f64) {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -194,6 +251,7 @@ pub fn record_robot_demo_in(
     robot: &str,
 ) -> Result<(RobotDemo, Outcome)> {
     let mut expert = Expert::for_world(world);
+    let mut noise = ExpertNoise::for_world(world, kind);
     let total = world.episode_steps();
     let res = world.config().resolution;
     let depth = world.scene().has_depth();
@@ -206,7 +264,7 @@ pub fn record_robot_demo_in(
             dep.extend_from_slice(d);
         }
         states.extend_from_slice(&obs.state);
-        let action = step_expert(world, &mut expert)?;
+        let action = step_expert_with_noise(world, &mut expert, noise.draw())?;
         match kind {
             RobotDemoKind::Teleoperated => actions.extend_from_slice(&action.command),
             RobotDemoKind::Kinesthetic => actions.extend_from_slice(&world.gripper_points()?),

@@ -75,11 +75,20 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
         table.markdown()
     );
 
-    // Paired trials: one seed per (task, trial), shared by the four conditions.
+    // Paired trials: one seed per (task, trial), shared by the four conditions, and so
+    // one start of the target.
     let mut seeds: BTreeMap<(String, u32), BTreeSet<u64>> = BTreeMap::new();
     let mut conditions: BTreeMap<(String, u32), BTreeSet<Condition>> = BTreeMap::new();
+    let mut starts: BTreeMap<(String, u32), BTreeSet<String>> = BTreeMap::new();
     for e in &episodes {
         let key = (e.task_id.clone(), e.trial);
+        let start = e
+            .target_start
+            .unwrap_or_else(|| panic!("no target start: {e:?}"));
+        starts
+            .entry(key.clone())
+            .or_default()
+            .insert(format!("{start:?}"));
         seeds.entry(key.clone()).or_default().insert(e.seed);
         conditions.entry(key).or_default().insert(e.condition);
         assert_eq!(e.target_index, 0);
@@ -92,6 +101,7 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
     assert_eq!(seeds.len(), per);
     assert!(seeds.values().all(|s| s.len() == 1), "{seeds:?}");
     assert!(conditions.values().all(|c| c.len() == 4), "{conditions:?}");
+    assert!(starts.values().all(|s| s.len() == 1), "{starts:?}");
     let trial_seeds: BTreeSet<u64> = seeds.values().flatten().copied().collect();
     assert_eq!(trial_seeds.len(), per, "trials must differ in placement");
 

@@ -221,3 +221,57 @@ fn teleoperated_demos_drive_the_world_directly() {
     assert_eq!((p.reach_steps, p.follow_steps), (5, 15));
     assert!(serde_json::from_str::<PoseProtocol>(r#"{"reach": 5}"#).is_err());
 }
+
+#[test]
+fn reach_then_native_goes_to_the_predicted_pose_then_passes_the_actions_through() {
+    let seed = 3;
+    let task = sample_task(SceneKind::Placing, ObjectSet::Placing, Split::Test, seed).unwrap();
+    let (demo, _) =
+        record_robot_demo(&task, "pr2", RobotDemoKind::Teleoperated, &small(), seed).unwrap();
+    let pr2 = ActorSpec::Robot {
+        name: "pr2".into(),
+        arm: None,
+    };
+    let mut world = World::new(&task, Domain::Robot, pr2.clone(), &small(), seed).unwrap();
+    let goal = pose_from_gripper_points(&demo.final_pose, &offsets(&world)).unwrap();
+    let mut follower = PoseFollower::new(&world, PoseProtocol::default()).then_native();
+    // A policy that predicts the demo's final pose and always commands the same twist.
+    let proposed = Action {
+        command: vec![0.0, 0.02, -0.01, 0.0, 0.0, 0.0],
+        gripper_close: Some(false),
+        poses: vec![demo.final_pose.clone()],
+    };
+    let mut reached_at = None;
+    while world.steps() < world.episode_steps() {
+        let obs = world.observe().unwrap();
+        let stage = follower.stage();
+        let action = follower.act(&obs, &proposed).unwrap();
+        if follower.stage() == PoseStage::Reach {
+            assert_ne!(action, proposed, "reaching: the follower's own twist");
+            assert_eq!(action.gripper_close, Some(true), "closed while reaching");
+        } else {
+            if stage == PoseStage::Reach {
+                reached_at = Some(distance(&world.tool_pose().unwrap(), &goal).0);
+            }
+            assert_eq!(
+                action, proposed,
+                "after the reach: the policy's action as it is"
+            );
+        }
+        world.apply(&action).unwrap();
+    }
+    let d = reached_at.expect("the reach stage ended");
+    assert!(
+        d < 0.02,
+        "{d} m from the predicted pose when the policy took over"
+    );
+    // The interface starts every episode with the reach.
+    let fresh = World::new(&task, Domain::Robot, pr2, &small(), seed).unwrap();
+    let mut policy = |_: &Observation| Ok(proposed.clone());
+    let first = ActionInterface::ReachThenNative(PoseProtocol::default())
+        .drive(&mut policy, &fresh)
+        .act(&fresh.observe().unwrap())
+        .unwrap();
+    assert_eq!(first.gripper_close, Some(true));
+    assert_ne!(first, proposed);
+}

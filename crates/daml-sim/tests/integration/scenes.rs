@@ -368,6 +368,45 @@ fn kinesthetic_sawyer_demo_shows_the_guiding_human() {
 }
 
 #[test]
+fn expert_noise_perturbs_the_recorded_path_and_is_seeded() {
+    let task = sample_task(SceneKind::Placing, ObjectSet::Placing, Split::Train, 5).unwrap();
+    let record = |noise: f64| {
+        let config = SimConfig {
+            expert_noise: noise,
+            ..SimConfig::default()
+        };
+        record_robot_demo(&task, "pr2", RobotDemoKind::Teleoperated, &config, 5).unwrap()
+    };
+    let (clean, _) = record(0.0);
+    let (noisy, outcome) = record(0.04);
+    assert!(outcome.success(), "{outcome:?}");
+    assert_eq!(record(0.04).0, noisy, "seeded by the episode");
+    // The same start, then another path.
+    assert_eq!(clean.states.row(0), noisy.states.row(0));
+    assert_ne!(clean.states, noisy.states);
+    // The recorded commands are the expert's, within its speed limit.
+    let limit = SimConfig::default().max_linear_speed as f32 + 1e-5;
+    for t in 0..noisy.len() {
+        let v = &noisy.actions.row(t)[..3];
+        assert!(
+            v.iter().map(|x| x * x).sum::<f32>().sqrt() <= limit,
+            "{v:?}"
+        );
+    }
+    let bad = SimConfig {
+        expert_noise: -0.1,
+        ..SimConfig::default()
+    };
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("expert_noise"));
+    let json = serde_json::to_string(&SimConfig::default()).unwrap();
+    assert!(!json.contains("expert_noise"), "{json}");
+}
+
+#[test]
 fn other_room_domain_changes_camera_background_and_light() {
     let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 1).unwrap();
     let config = SimConfig::default();
