@@ -222,6 +222,9 @@ impl PoseFollower {
 
     /// The twist action for this observation, from the policy's `action`.
     pub fn act(&mut self, obs: &Observation, action: &Action) -> Result<Action> {
+        if self.native_after_reach && self.stage != PoseStage::Reach {
+            return Ok(action.clone());
+        }
         let points = obs
             .state
             .get(self.points_at..self.points_at + 9)
@@ -252,6 +255,7 @@ impl PoseFollower {
                 _ => self.next_stage(PoseStage::Follow),
             }
         }
+        // The step on which the reach ended: the policy's action already.
         if self.native_after_reach {
             return Ok(action.clone());
         }
