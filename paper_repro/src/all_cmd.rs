@@ -96,7 +96,7 @@ pub fn run_all(a: AllArgs) -> anyhow::Result<()> {
         summary.push_str(&format!("\n## {}\n\n{markdown}\n", t.name));
     }
     write_summary(&out.join("all.md"), &summary)?;
-    println!("all tables: {}", out.join("all.md").display());
+    paper_repro::outln!("all tables: {}", out.join("all.md").display());
     Ok(())
 }
 

@@ -167,6 +167,6 @@ fn meta_step<B: PatchBackend>(m: &MetaStep) -> Result<()> {
         "ms_min": (sorted[0] * 10.0).round() / 10.0,
         "loss": loss,
     });
-    println!("{line}");
+    paper_repro::outln!("{line}");
     Ok(())
 }

@@ -281,7 +281,7 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
         .context("building the thread pool")?;
     let report = pool.install(|| generate(source.as_ref(), &config, &a.out))?;
     let secs = report.elapsed.as_secs_f64();
-    println!(
+    paper_repro::outln!(
         "{}: {} demos written ({} frames, {:.1} MiB), {} valid demos kept, {} failed, in {secs:.1} s ({:.0} frames/s)",
         a.out.display(),
         report.written,
@@ -306,7 +306,7 @@ fn run_generate(a: GenerateArgs) -> anyhow::Result<()> {
 
 fn run_inspect(a: InspectArgs) -> anyhow::Result<()> {
     let manifest = Manifest::read(&a.dir)?;
-    println!("{}", manifest.summary());
+    paper_repro::outln!("{}", manifest.summary());
     let report = manifest.verify(&a.dir);
     let mut problems: Vec<String> = report.problems.iter().map(|e| e.to_string()).collect();
     if a.deep {
@@ -324,7 +324,7 @@ fn run_inspect(a: InspectArgs) -> anyhow::Result<()> {
         problems.dedup();
     }
     if problems.is_empty() {
-        println!(
+        paper_repro::outln!(
             "verified: all {} files match their sha256{}",
             report.ok,
             if a.deep { " and decode" } else { "" }
@@ -347,7 +347,7 @@ fn run_gif(a: GifArgs) -> anyhow::Result<()> {
     let demo = read_demo_file(&a.file)?;
     write_demo_gif(&demo, a.scale, &a.out)?;
     let h = &demo.header;
-    println!(
+    paper_repro::outln!(
         "{}: {} frames of {}x{} ({} {} #{}, {}) -> {}",
         a.file.display(),
         h.frames,

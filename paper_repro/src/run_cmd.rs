@@ -177,7 +177,7 @@ pub struct PlotArgs {
 /// Runs `paper_repro plot`: redraws `RUN/learning_curve.png` from `RUN/metrics.jsonl`.
 pub fn run_plot(a: PlotArgs) -> anyhow::Result<()> {
     let path = daml_pipeline::train::plot_learning_curve(&a.run)?;
-    println!("{}", path.display());
+    paper_repro::outln!("{}", path.display());
     Ok(())
 }
 
@@ -302,7 +302,7 @@ impl OnBackend for TrainArgs {
             &losses,
             &Default::default(),
         )?;
-        println!(
+        paper_repro::outln!(
             "{}: {} iterations ({} this call, {:.2} it/s), last training loss {}, selected {}",
             a.out.display(),
             report.iterations,
@@ -368,7 +368,7 @@ impl OnBackend for EvalArgs {
             }
         }
         let c = s.counts;
-        println!(
+        paper_repro::outln!(
         "{} ({}, iteration {}): {}/{} successes ({:.1}%) over {} held-out objects x {} trials; failures: {} misidentified task, {} control failure",
         s.scene,
         a.run.display(),
@@ -386,7 +386,7 @@ impl OnBackend for EvalArgs {
                 continue;
             };
             let n = r.counts;
-            println!(
+            paper_repro::outln!(
             "  {:<9} {}/{} successes ({:.1}%), {} misidentified task, {} control failure; target chosen first in {}",
             condition.name(),
             n.success,
@@ -400,7 +400,7 @@ impl OnBackend for EvalArgs {
             )
         );
             if r.paired_with_adapted > 0 {
-                println!(
+                paper_repro::outln!(
                     "            the same object or container as the adapted policy in {}/{} paired episodes",
                     r.same_choice_as_adapted, r.paired_with_adapted
                 );
@@ -426,7 +426,7 @@ pub fn run_export(a: ExportArgs) -> anyhow::Result<()> {
         &Default::default(),
     )?;
     export_safetensors(&*learner, &a.out)?;
-    println!(
+    paper_repro::outln!(
         "{} (iteration {}) -> {}",
         a.run.join(file).display(),
         ckpt.iteration,
@@ -528,8 +528,8 @@ fn table_on<B: PatchBackend, E: Experiment>(a: TableArgs) -> anyhow::Result<Stri
         },
     )?;
     let markdown = table.markdown();
-    println!("{markdown}");
-    println!(
+    paper_repro::outln!("{markdown}");
+    paper_repro::outln!(
         "results: {} ({id}.md, {id}.json, cells/, curves/*.png, rollouts/*.gif, runs/*/eval*/ with rollout MCAP files)",
         out.display(),
         id = E::ID

@@ -157,7 +157,7 @@ fn render(a: RenderArgs) -> anyhow::Result<()> {
     }
     let img = world.render()?;
     img.write_png(&a.out)?;
-    println!(
+    paper_repro::outln!(
         "{}",
         serde_json::json!({"out": a.out.display().to_string(), "scene": scene.name(), "domain": a.domain, "seed": a.seed, "task": task.id(), "digest": format!("{:#018x}", img.digest())})
     );
@@ -203,7 +203,7 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
         let mut world = World::new(&task, domain, actor, &config, seed)?;
         counts.add(&run_expert(&mut world)?);
     }
-    println!(
+    paper_repro::outln!(
         "{}",
         serde_json::json!({
             "scene": scene.name(),

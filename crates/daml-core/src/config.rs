@@ -29,6 +29,13 @@ pub fn read_toml_config<T: DeserializeOwned>(path: &Path) -> Result<T> {
     parse_toml_config(&text, &path.display().to_string())
 }
 
+/// Whether `value` is its type's default: for `skip_serializing_if`, so that a new option
+/// left at its default is left out of serialised configs (and the cache keys and
+/// fingerprints made from them stay valid).
+pub fn is_default<T: Default + PartialEq>(value: &T) -> bool {
+    *value == T::default()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

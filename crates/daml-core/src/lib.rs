@@ -28,7 +28,7 @@ pub mod policy;
 pub mod registry;
 
 pub use atomic::write_atomic;
-pub use config::{parse_json_config, parse_toml_config, read_toml_config};
+pub use config::{is_default, parse_json_config, parse_toml_config, read_toml_config};
 pub use demo::{
     robot_observations, robot_targets, DemoMeta, Frames, HumanDemo, MetaBatch, RobotDemo, Sequence,
     TaskDemos, TaskInfo,

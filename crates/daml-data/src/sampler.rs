@@ -404,14 +404,10 @@ pub struct SamplerConfig {
     /// and stalls there ("Keyframe-focused visual imitation learning", Wen et al., 2021).
     /// Not in the paper. Left out of the serialised config when 0, so the cache keys of runs
     /// made before the option existed stay valid.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "daml_core::is_default")]
     pub keyframe_weight: f64,
     /// Seed of the sampler (default 0).
     pub seed: u64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }
 
 impl Default for SamplerConfig {

@@ -93,20 +93,15 @@ pub struct DamlConfig {
     /// the action to follow the pose input before the adaptation has learned to predict
     /// the pose from the video. Default 0 (left out of the serialised config, so earlier
     /// cache keys stay valid); needs an auxiliary pose head.
-    #[serde(skip_serializing_if = "is_default")]
+    #[serde(skip_serializing_if = "daml_core::is_default")]
     pub pose_teacher_forcing: f32,
     /// The meta-training step from which [`DamlConfig::pose_teacher_forcing`] applies
     /// (default 0: from the start). Before it no step is forced; from it on the steps are
     /// chosen by the same rule on the step count, so a run forced from step `s` takes the
     /// same steps as one trained unforced to `s` and resumed with forcing. Not in the
     /// paper. Left out of the serialised config when 0.
-    #[serde(skip_serializing_if = "is_default")]
+    #[serde(skip_serializing_if = "daml_core::is_default")]
     pub pose_teacher_forcing_from: u64,
-}
-
-/// Whether a value is its type's default (for `skip_serializing_if`).
-fn is_default<T: Default + PartialEq>(v: &T) -> bool {
-    *v == T::default()
 }
 
 fn is_one(v: &usize) -> bool {

@@ -177,6 +177,12 @@ pub struct RolloutValidation {
     /// Validate in closed loop every this many iterations (default 0: never); a multiple of
     /// `val_every`. The last iteration is always validated when it is on.
     pub every: u64,
+    /// The first iteration to validate in closed loop (default 0: from the start; left out
+    /// of the serialised settings at 0). Validations before it are skipped, so the model
+    /// is then chosen among the later checkpoints only, e.g. those after a drop of the
+    /// learning rate. The last iteration is validated even when it comes before `from`.
+    #[serde(skip_serializing_if = "daml_core::is_default")]
+    pub from: u64,
     /// Rollouts per validation object (default 3).
     pub trials: u32,
     /// Validation objects to use (default `None`: all, e.g. 8 for pushing).
@@ -205,6 +211,7 @@ impl Default for RolloutValidation {
     fn default() -> Self {
         RolloutValidation {
             every: 0,
+            from: 0,
             trials: 3,
             max_tasks: None,
             seed: 2000,
@@ -221,7 +228,8 @@ impl RolloutValidation {
 
     /// Whether iteration `done` of a run of `iterations` is validated in closed loop.
     fn due(&self, done: u64, iterations: u64) -> bool {
-        self.every > 0 && (done.is_multiple_of(self.every) || done == iterations)
+        self.every > 0
+            && (done == iterations || (done >= self.from && done.is_multiple_of(self.every)))
     }
 
     fn validate(&self, val_every: u64) -> Result<()> {
@@ -1210,5 +1218,32 @@ mod tests {
         assert!(by.prefers(&m(0.1, None), &m(0.2, None)));
         // The other rules ignore it.
         assert!(!ModelSelection::Identification.prefers(&m(0.5, Some(1.0)), &m(0.1, Some(0.0))));
+    }
+
+    #[test]
+    fn closed_loop_validation_starts_at_from_and_always_takes_the_last_iteration() {
+        let every = |every, from| RolloutValidation {
+            every,
+            from,
+            ..RolloutValidation::default()
+        };
+        let due =
+            |v: &RolloutValidation| (1..=9_000).filter(|&d| v.due(d, 9_000)).collect::<Vec<_>>();
+        assert_eq!(due(&every(0, 0)), Vec::<u64>::new());
+        assert_eq!(due(&every(3_000, 0)), vec![3_000, 6_000, 9_000]);
+        assert_eq!(
+            due(&every(250, 7_750)),
+            vec![7_750, 8_000, 8_250, 8_500, 8_750, 9_000]
+        );
+        // `from` need not be a multiple of `every`; the last iteration is validated even
+        // when it comes before `from`.
+        assert_eq!(due(&every(1_000, 7_500)), vec![8_000, 9_000]);
+        assert_eq!(due(&every(1_000, 10_000)), vec![9_000]);
+        // Left out of the serialised settings at its default, so old fingerprints hold.
+        let json = serde_json::to_string(&every(250, 0)).unwrap();
+        assert!(!json.contains("from"), "{json}");
+        assert!(serde_json::to_string(&every(250, 7_750))
+            .unwrap()
+            .contains("\"from\":7750"));
     }
 }

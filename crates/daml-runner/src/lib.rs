@@ -131,12 +131,8 @@ pub struct DataConfig {
     /// axis (default 0; see [`SimConfig::expert_noise`]). Left out of the serialised settings
     /// when 0, so dataset hashes and cell fingerprints made before the option existed stay
     /// valid.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "daml_core::is_default")]
     pub expert_noise: f64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }
 
 /// The robot of [`DataConfig::default`].

@@ -36,12 +36,8 @@ pub struct SimConfig {
     /// back from the small errors a cloned policy makes. Not in the paper. Default 0 (no
     /// noise; left out of the serialised settings, so earlier dataset keys stay valid).
     /// Joint-velocity scenes (sim-push) and human demos ignore it.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "daml_core::is_default")]
     pub expert_noise: f64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }
 
 impl Default for SimConfig {
