@@ -172,10 +172,16 @@ pub trait Policy<B: Backend> {
         &[]
     }
 
-    /// Auxiliary pose loss per demo `[N]`: squared error of each prediction in
-    /// [`PolicyOutput::poses`] against the target of its kind (a kind the demos lack adds
-    /// nothing; the learner checks batches beforehand). Part of the meta-objective only;
-    /// never used by the inner step.
+    /// The elementwise error `[N, T, P]` of an auxiliary pose's residual (prediction minus
+    /// target) that [`auxiliary_loss`](Self::auxiliary_loss) averages (default: its square).
+    fn pose_error(&self, residual: Tensor<B, 3>) -> Tensor<B, 3> {
+        residual.powi_scalar(2)
+    }
+
+    /// Auxiliary pose loss per demo `[N]`: the mean [`pose_error`](Self::pose_error) of
+    /// each prediction in [`PolicyOutput::poses`] against the target of its kind (a kind
+    /// the demos lack adds nothing; the learner checks batches beforehand). Part of the
+    /// meta-objective only; never used by the inner step.
     fn auxiliary_loss(&self, output: &PolicyOutput<B>, targets: &Targets<B>) -> Tensor<B, 1> {
         let [n, ..] = output.hidden.dims();
         let mut total = Tensor::zeros([n], &output.hidden.device());
@@ -187,8 +193,8 @@ pub trait Policy<B: Backend> {
         for (pred, target) in pairs {
             let [_, t, p] = pred.dims();
             let target: Tensor<B, 3> = target.clone().reshape([n, 1, p]);
-            let err = (pred.clone() - target)
-                .powi_scalar(2)
+            let err = self
+                .pose_error(pred.clone() - target)
                 .sum_dim(2)
                 .sum_dim(1)
                 .reshape([n]);

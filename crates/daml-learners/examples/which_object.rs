@@ -25,7 +25,9 @@
 //! `loss=end-point`), `template` (0|1: the same head on the point of an adapted template on the
 //! first conv layer's activations, `PolicyConfig::pose_template`, only the template adapted;
 //! e.g. `loss=end-point` or `loss=end-map`),
-//! `hold` (0|1: the `end-point` loss's `hold_features`).
+//! `hold` (0|1: the `end-point` loss's `hold_features`), `mass` (0|1: the `temporal` and
+//! `linear` losses' `template_mass`, the template map's mass around each feature point as
+//! more inputs; with `template=1`), `bias` (0|1: the `temporal` loss's `bias`).
 
 #[path = "../tests/integration/support/mod.rs"]
 mod support;
@@ -73,6 +75,8 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "attention" => o.pose_attention = flag(v),
                 "template" => o.pose_template = flag(v),
                 "hold" => o.hold_features = flag(v),
+                "mass" => o.template_mass = flag(v),
+                "bias" => o.loss_bias = flag(v),
                 "adapt" => {
                     o.adapted = match v {
                         "all" => daml_nn::AdaptedParams::All,

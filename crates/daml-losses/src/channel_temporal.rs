@@ -97,6 +97,7 @@ impl ChannelTemporalLoss {
                         on_hidden: true,
                         bias: false,
                         pairwise_distances: false,
+                        template_mass: None,
                     },
                     feature_dim,
                     hidden_dim,

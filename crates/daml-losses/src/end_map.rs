@@ -119,7 +119,7 @@ pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLos
 }
 
 /// `log sum_j exp(z_j)` over the last dimension of `z [N, T, P]`: `[N, T]`.
-fn log_sum_exp<B: Backend>(z: Tensor<B, 3>) -> Tensor<B, 2> {
+pub(crate) fn log_sum_exp<B: Backend>(z: Tensor<B, 3>) -> Tensor<B, 2> {
     let [n, t, _] = z.dims();
     // The shift cancels from the value and from every order of its gradient.
     let max = z.clone().detach().max_dim(2);

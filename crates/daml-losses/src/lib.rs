@@ -14,6 +14,10 @@
 //! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
 //!   actions (MIL with robot demos).
 //!
+//! `temporal` and `linear` take the option `template_mass` ([`TemplateMassConfig`], not in
+//! the paper): the log of the policy's template map's mass around each feature point, as
+//! more inputs.
+//!
 //! [`builtin_losses`] returns the registry; adding a loss is one new type implementing
 //! [`daml_core::AdaptationLoss`] generically plus one `register` line (see the test
 //! `a_user_loss_registers_in_one_line`).
@@ -24,6 +28,7 @@ mod conv_stack;
 mod end_map;
 mod end_point;
 mod linear;
+mod template_mass;
 mod temporal;
 
 use burn_autodiff::Autodiff;
@@ -35,6 +40,7 @@ pub use channel_temporal::{ChannelTemporalLoss, ChannelTemporalLossConfig};
 pub use end_map::{EndMapLoss, EndMapLossConfig};
 pub use end_point::{EndPointLoss, EndPointLossConfig};
 pub use linear::{LinearLoss, LinearLossConfig};
+pub use template_mass::TemplateMassConfig;
 pub use temporal::{TemporalLayerConfig, TemporalLoss, TemporalLossConfig};
 
 /// Errors of the loss crate.
@@ -252,6 +258,67 @@ mod tests {
             .to_vec::<f32>()
             .unwrap();
         assert_eq!(l, vec![3.0, 3.0]);
+    }
+
+    /// With `template_mass`, the temporal and linear losses change with the template map
+    /// (they read it), and without a map they are errors naming the loss.
+    #[test]
+    fn template_mass_makes_temporal_and_linear_read_the_map() {
+        let device = Default::default();
+        let positions = Tensor::<B, 2>::from_data(
+            burn_tensor::TensorData::new(vec![-0.5f32, 0.0, 0.5, 0.0], [2, 2]),
+            &device,
+        );
+        // Two channels, two frames: points at (-0.5, 0) and (0.5, 0).
+        let features = Tensor::<B, 3>::from_data(
+            burn_tensor::TensorData::new(
+                vec![-0.5f32, 0.5, 0.0, 0.0, -0.5, 0.5, 0.0, 0.0],
+                [1, 2, 4],
+            ),
+            &device,
+        );
+        let input = |left: f32| LossInput {
+            features: features.clone(),
+            hidden: Tensor::ones([1, 2, 3], &device),
+            behaviour_cloning: None,
+            attended_point: None,
+            attention: None,
+            attended_map: Some(daml_core::PixelDistribution {
+                log_probs: Tensor::from_data(
+                    burn_tensor::TensorData::new(
+                        vec![left.ln(), (1.0 - left).ln(), left.ln(), (1.0 - left).ln()],
+                        [1, 2, 2],
+                    ),
+                    &device,
+                ),
+                positions: positions.clone(),
+            }),
+        };
+        let registry = builtin_losses::<B>();
+        let options = serde_json::json!({ "template_mass": { "radius": 0.1 } });
+        for name in ["temporal", "linear"] {
+            let loss = (registry.get(name).unwrap())(&LossSpec {
+                feature_dim: 4,
+                hidden_dim: 3,
+                options: &options,
+            })
+            .unwrap();
+            let psi = ParamValues::init(AdaptationLoss::<B>::param_specs(&*loss), 0)
+                .to_param_set::<B>(&device);
+            let value = |left: f32| {
+                AdaptationLoss::<B>::loss(&*loss, &psi, &input(left))
+                    .unwrap()
+                    .into_scalar()
+            };
+            assert!(
+                (value(0.9) - value(0.1)).abs() > 1e-3,
+                "{name} ignores the map"
+            );
+            let mut no_map = input(0.5);
+            no_map.attended_map = None;
+            let err = AdaptationLoss::<B>::loss(&*loss, &psi, &no_map).unwrap_err();
+            assert!(err.to_string().contains(name), "{err}");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@ use burn_tensor::{backend::Backend, Tensor};
 use daml_core::{AdaptationLoss, Init, LossInput, ParamSet, ParamSpec};
 use serde::{Deserialize, Serialize};
 
-use crate::{LossError, LossSpec, NestedLoss};
+use crate::{LossError, LossSpec, NestedLoss, TemplateMassConfig};
 
 /// Options of the `linear` loss.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -12,11 +12,20 @@ use crate::{LossError, LossSpec, NestedLoss};
 pub struct LinearLossConfig {
     /// Output dimension of the linear layer (default 16).
     pub outputs: usize,
+    /// Also read the log of the template map's mass around each channel's feature point
+    /// (`C` more inputs per time step; [`TemplateMassConfig`], as the `temporal` loss's
+    /// option of the same name). Not in the paper; default off (and then left out of the
+    /// serialised options).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub template_mass: Option<TemplateMassConfig>,
 }
 
 impl Default for LinearLossConfig {
     fn default() -> Self {
-        LinearLossConfig { outputs: 16 }
+        LinearLossConfig {
+            outputs: 16,
+            template_mass: None,
+        }
     }
 }
 
@@ -25,6 +34,7 @@ impl Default for LinearLossConfig {
 pub struct LinearLoss {
     specs: Vec<ParamSpec>,
     outputs: usize,
+    template_mass: Option<TemplateMassConfig>,
 }
 
 impl LinearLoss {
@@ -40,7 +50,11 @@ impl LinearLoss {
                 reason: "outputs must be positive".into(),
             });
         }
-        let inputs = feature_dim + hidden_dim;
+        let mass_inputs = match &config.template_mass {
+            Some(mass) => mass.inputs("linear", feature_dim)?,
+            None => 0,
+        };
+        let inputs = feature_dim + mass_inputs + hidden_dim;
         let specs = vec![
             ParamSpec::new(
                 "linear.weight",
@@ -55,6 +69,7 @@ impl LinearLoss {
         Ok(LinearLoss {
             specs,
             outputs: config.outputs,
+            template_mass: config.template_mass,
         })
     }
 }
@@ -78,7 +93,12 @@ impl<B: Backend> AdaptationLoss<B> for LinearLoss {
 
     fn loss(&self, psi: &ParamSet<B>, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 1>> {
         let [n, t, _] = input.features.dims();
-        let z = daml_core::concat::cat(vec![input.features.clone(), input.hidden.clone()], 2);
+        let mut parts = vec![input.features.clone()];
+        if let Some(mass) = &self.template_mass {
+            parts.push(mass.of("linear", input)?);
+        }
+        parts.push(input.hidden.clone());
+        let z = daml_core::concat::cat(parts, 2);
         let [_, _, i] = z.dims();
         let w = psi.tensors()[0].clone().reshape([i, self.outputs]);
         let b = psi.tensors()[1].clone().reshape([1, self.outputs]);

@@ -6,7 +6,7 @@ use daml_core::{AdaptationLoss, LossInput, ParamSet, ParamSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::conv_stack::{check_layers, push_layer_specs, run_layers, LayerParams};
-use crate::{l2_norm_per_task, LossError, LossSpec, NestedLoss};
+use crate::{l2_norm_per_task, LossError, LossSpec, NestedLoss, TemplateMassConfig};
 
 /// One temporal convolution layer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -39,6 +39,14 @@ pub struct TemporalLossConfig {
     /// of the serialised options, so earlier runs' cache keys stay valid).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub pairwise_distances: bool,
+    /// Also feed the feature head the log of the template map's mass around each channel's
+    /// feature point at each time step (`C` more inputs; [`TemplateMassConfig`]). Not in
+    /// the paper: with a policy whose inner step adapts only its pose heads' template, it
+    /// is the one way a loss of the policy's activations reaches the template other than
+    /// through the map's mean point. Default off (and then left out of the serialised
+    /// options).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub template_mass: Option<TemplateMassConfig>,
 }
 
 impl Default for TemporalLossConfig {
@@ -62,6 +70,7 @@ impl Default for TemporalLossConfig {
             on_hidden: true,
             bias: false,
             pairwise_distances: false,
+            template_mass: None,
         }
     }
 }
@@ -104,11 +113,17 @@ impl TemporalLoss {
             );
         }
         let channels = feature_dim / 2;
-        let features_in = if config.pairwise_distances {
+        let mut features_in = if config.pairwise_distances {
             feature_dim + channels * channels
         } else {
             feature_dim
         };
+        if let Some(mass) = &config.template_mass {
+            if !config.on_features {
+                return bad("template_mass needs on_features");
+            }
+            features_in += mass.inputs("temporal", feature_dim)?;
+        }
         let mut specs = Vec::new();
         let mut heads = Vec::new();
         for (head, name, dim, on) in [
@@ -161,6 +176,25 @@ fn pairwise_squared_distances<B: Backend>(features: Tensor<B, 3>) -> Tensor<B, 3
         .reshape([n, t, c * c])
 }
 
+impl TemporalLoss {
+    /// The feature head's input: `f`, and the options' extra inputs after it.
+    fn feature_inputs<B: Backend>(&self, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 3>> {
+        let f = input.features.clone();
+        let mut parts = vec![f.clone()];
+        if self.config.pairwise_distances {
+            parts.push(pairwise_squared_distances(f));
+        }
+        if let Some(mass) = &self.config.template_mass {
+            parts.push(mass.of("temporal", input)?);
+        }
+        Ok(if parts.len() == 1 {
+            parts.remove(0)
+        } else {
+            daml_core::concat::cat(parts, 2)
+        })
+    }
+}
+
 impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
     fn name(&self) -> &str {
         "temporal"
@@ -174,11 +208,7 @@ impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
         let mut total: Option<Tensor<B, 1>> = None;
         for (head, layers) in &self.heads {
             let mut x = match head {
-                Head::Features if self.config.pairwise_distances => {
-                    let f = input.features.clone();
-                    daml_core::concat::cat(vec![f.clone(), pairwise_squared_distances(f)], 2)
-                }
-                Head::Features => input.features.clone(),
+                Head::Features => self.feature_inputs(input)?,
                 Head::Hidden => input.hidden.clone(),
             };
             x = run_layers(psi, layers, &self.config.layers, x);

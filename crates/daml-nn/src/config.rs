@@ -90,6 +90,16 @@ pub struct PolicyConfig {
     pub aux_poses: Vec<AuxPose>,
     /// Dimension of an auxiliary pose (default 9: three gripper points).
     pub pose_dim: usize,
+    /// The auxiliary poses' loss (default MSE, the paper's squared error). `l1_l2` (`l1 +
+    /// l2 / 100`) fits the conditional median rather than the mean: where the pose heads
+    /// read an adapted template's point (`pose_template`) and meta-training's inner steps
+    /// put that point on the wrong container in some tasks, a squared error shrinks the
+    /// heads' gain towards the middle of the scene and the predicted pose falls short of
+    /// the side containers (README, issue 9, twenty-fourth session), which a median fit
+    /// does not while most points are right. Not in the paper; left out of the serialised
+    /// config at its default.
+    #[serde(skip_serializing_if = "daml_core::is_default")]
+    pub pose_loss: RegressionLoss,
     /// Optional safetensors file with `conv.0.weight` `[filters, 3, k, k]` (and optionally
     /// `conv.0.bias`) for the first conv layer, in place of the paper's VGG-19 weights.
     pub first_conv_weights: Option<PathBuf>,
@@ -242,6 +252,7 @@ impl Default for PolicyConfig {
             gripper: false,
             aux_poses: Vec::new(),
             pose_dim: 9,
+            pose_loss: RegressionLoss::Mse,
             first_conv_weights: None,
             soft_argmax_scale: None,
             first_conv_init: FirstConvInit::Random,

@@ -472,6 +472,10 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
         }
     }
 
+    fn pose_error(&self, residual: Tensor<B, 3>) -> Tensor<B, 3> {
+        regression_error(residual, self.config.pose_loss)
+    }
+
     fn behaviour_cloning_loss(
         &self,
         output: &PolicyOutput<B>,
@@ -492,13 +496,7 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                     HeadIdx::Regression { loss, .. } => *loss,
                     HeadIdx::Mixture { .. } => RegressionLoss::Mse,
                 };
-                match loss {
-                    RegressionLoss::Mse => per_demo(diff.powi_scalar(2), t * a),
-                    RegressionLoss::L1L2 => per_demo(
-                        diff.clone().abs() + diff.powi_scalar(2).div_scalar(100.0),
-                        t * a,
-                    ),
-                }
+                per_demo(regression_error(diff, loss), t * a)
             }
             ActionDistribution::Mixture {
                 logits,
@@ -562,6 +560,14 @@ impl<B: PatchBackend> Policy<B> for ConvPolicy {
                 Ok(out)
             }
         }
+    }
+}
+
+/// The elementwise error of a regression residual `diff` under `loss`.
+fn regression_error<B: Backend>(diff: Tensor<B, 3>, loss: RegressionLoss) -> Tensor<B, 3> {
+    match loss {
+        RegressionLoss::Mse => diff.powi_scalar(2),
+        RegressionLoss::L1L2 => diff.clone().abs() + diff.powi_scalar(2).div_scalar(100.0),
     }
 }
 

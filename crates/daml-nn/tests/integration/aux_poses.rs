@@ -93,3 +93,34 @@ fn both_heads_follow_their_kinds_in_either_order() {
         );
     }
 }
+
+/// With `pose_loss = "l1_l2"` a head's error is `|e| + e^2 / 100` per value (a median fit),
+/// not the default squared error.
+#[test]
+fn the_pose_loss_option_scores_the_heads_with_l1_l2() {
+    let mut p = policy(vec![AuxPose::Final]);
+    let squared = aux_loss(&p, 0.5, 0.0);
+    p = ConvPolicy::new(PolicyConfig {
+        pose_loss: daml_nn::RegressionLoss::L1L2,
+        ..p.config().clone()
+    })
+    .unwrap();
+    let out = output(&p);
+    let pred = out.poses[0].clone().into_data().to_vec::<f32>().unwrap();
+    let n = pred.len() as f32;
+    let expected_l1_l2: f32 = pred
+        .iter()
+        .map(|x| (x - 0.5).abs() + (x - 0.5).powi(2) / 100.0)
+        .sum::<f32>()
+        / n;
+    let expected_squared: f32 = pred.iter().map(|x| (x - 0.5).powi(2)).sum::<f32>() / n;
+    let got = aux_loss(&p, 0.5, 0.0);
+    assert!(
+        (got - expected_l1_l2).abs() < 1e-5,
+        "{got} vs {expected_l1_l2}"
+    );
+    assert!(
+        (squared - expected_squared).abs() < 1e-5,
+        "{squared} vs {expected_squared}"
+    );
+}

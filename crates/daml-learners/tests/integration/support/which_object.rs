@@ -77,6 +77,10 @@ pub struct Problem {
     pub pose_template: bool,
     /// The `end-point` loss's `hold_features` option.
     pub hold_features: bool,
+    /// The `temporal` and `linear` losses' `template_mass` option (default radius).
+    pub template_mass: bool,
+    /// The `temporal` loss's `bias` option (learned biases in its convolutions).
+    pub loss_bias: bool,
 }
 
 impl Default for Problem {
@@ -101,6 +105,8 @@ impl Default for Problem {
             pose_attention: false,
             pose_template: false,
             hold_features: false,
+            template_mass: false,
+            loss_bias: false,
         }
     }
 }
@@ -372,12 +378,25 @@ pub fn config(o: &Problem) -> DamlConfig {
         },
         loss: LossSelection {
             name: o.loss.clone(),
-            options: if o.pairwise {
-                serde_json::json!({ "pairwise_distances": true })
-            } else if o.hold_features {
-                serde_json::json!({ "hold_features": true })
-            } else {
-                serde_json::Value::Null
+            options: {
+                let mut options = serde_json::Map::new();
+                if o.pairwise {
+                    options.insert("pairwise_distances".into(), true.into());
+                }
+                if o.hold_features {
+                    options.insert("hold_features".into(), true.into());
+                }
+                if o.template_mass {
+                    options.insert("template_mass".into(), serde_json::json!({}));
+                }
+                if o.loss_bias {
+                    options.insert("bias".into(), true.into());
+                }
+                if options.is_empty() {
+                    serde_json::Value::Null
+                } else {
+                    options.into()
+                }
             },
         },
         inner_lr: o.alpha,
