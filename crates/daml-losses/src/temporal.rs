@@ -149,6 +149,23 @@ impl TemporalLoss {
     pub(crate) fn specs(&self) -> &[ParamSpec] {
         &self.specs
     }
+
+    /// The feature head's input: `f`, and the options' extra inputs after it.
+    fn feature_inputs<B: Backend>(&self, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 3>> {
+        let f = input.features.clone();
+        let mut parts = vec![f.clone()];
+        if self.config.pairwise_distances {
+            parts.push(pairwise_squared_distances(f));
+        }
+        if let Some(mass) = &self.config.template_mass {
+            parts.push(mass.of("temporal", input)?);
+        }
+        Ok(if parts.len() == 1 {
+            parts.remove(0)
+        } else {
+            daml_core::concat::cat(parts, 2)
+        })
+    }
 }
 
 pub(crate) fn build<B: Backend>(spec: &LossSpec<'_>) -> Result<Box<dyn NestedLoss<B>>, LossError> {
@@ -174,25 +191,6 @@ fn pairwise_squared_distances<B: Backend>(features: Tensor<B, 3>) -> Tensor<B, 3
         .powi_scalar(2)
         .sum_dim(2)
         .reshape([n, t, c * c])
-}
-
-impl TemporalLoss {
-    /// The feature head's input: `f`, and the options' extra inputs after it.
-    fn feature_inputs<B: Backend>(&self, input: &LossInput<B>) -> daml_core::Result<Tensor<B, 3>> {
-        let f = input.features.clone();
-        let mut parts = vec![f.clone()];
-        if self.config.pairwise_distances {
-            parts.push(pairwise_squared_distances(f));
-        }
-        if let Some(mass) = &self.config.template_mass {
-            parts.push(mass.of("temporal", input)?);
-        }
-        Ok(if parts.len() == 1 {
-            parts.remove(0)
-        } else {
-            daml_core::concat::cat(parts, 2)
-        })
-    }
 }
 
 impl<B: Backend> AdaptationLoss<B> for TemporalLoss {
