@@ -399,6 +399,12 @@ impl OnBackend for EvalArgs {
                 |t| format!("{}/{} choosing episodes ({:.0}%)", r.chosen_target, r.chosen, 100.0 * t)
             )
         );
+            if let Some(reached) = r.reached_item {
+                paper_repro::outln!(
+                    "            the grip point within 3.5 cm of the item before any grasp in {reached}/{} episodes",
+                    n.episodes
+                );
+            }
             if r.paired_with_adapted > 0 {
                 paper_repro::outln!(
                     "            the same object or container as the adapted policy in {}/{} paired episodes",

@@ -258,10 +258,25 @@ pub struct ConditionSummary {
     /// not touch chooses the same in all of them, whatever its success rate.
     #[serde(default)]
     pub same_choice_as_adapted: usize,
+    /// Pick-and-place: the episodes in which the grip point came within the grasp radius
+    /// (3.5 cm) of the item before any grasp ([`EpisodeResult::closest_approach`]); `None`
+    /// in scenes without grasping. Of the grasp failures, the others never reached the item.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reached_item: Option<usize>,
 }
 
 impl ConditionSummary {
-    fn add(&mut self, outcome: &daml_sim::Outcome, chosen: Option<usize>) {
+    fn add(
+        &mut self,
+        outcome: &daml_sim::Outcome,
+        chosen: Option<usize>,
+        closest_approach: Option<[f64; 3]>,
+    ) {
+        if let Some(offset) = closest_approach {
+            let reached =
+                offset.iter().map(|v| v * v).sum::<f64>().sqrt() < daml_sim::world::GRASP_RADIUS;
+            *self.reached_item.get_or_insert(0) += usize::from(reached);
+        }
         self.counts.add(outcome);
         self.success_rate = self.counts.success_rate();
         if let Some(c) = chosen {
@@ -307,6 +322,20 @@ pub struct EpisodeResult {
     /// the failures by the target's place in the scene.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_start: Option<[f64; 2]>,
+    /// Pick-and-place: the item's centre minus the grip point (metres; x away from the
+    /// robot, y to its left, z up) where they came closest before the first grasp; a grasp
+    /// needs them within 3.5 cm as the fingers close ([`World::closest_approach`]). Tells
+    /// an arm that never reached the item from a gripper that closed too early or never.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closest_approach: Option<[f64; 3]>,
+    /// Pick-and-place: the item's centre at the start (metres, as `closest_approach`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub item_start: Option<[f64; 3]>,
+    /// The pose heads' predictions on the episode's first frame (9-D gripper points each,
+    /// in the order of the policy's `aux_poses`; empty without pose heads). With
+    /// `item_start`, they tell whether the feature points found the item.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub first_poses: Vec<Vec<f32>>,
     /// `success`, `misidentified-task` or `control-failure`.
     pub outcome: String,
     /// What the success check measured.
@@ -356,6 +385,16 @@ impl EvalSummary {
 struct NormalisedController {
     policy: Box<dyn AdaptedPolicy>,
     normalization: Option<StateNormalization>,
+    /// The pose heads' predictions on the first frame since the last [`Self::reset`].
+    first_poses: Option<Vec<Vec<f32>>>,
+}
+
+impl NormalisedController {
+    /// A new episode: the policy's recurrent state and the first frame's poses cleared.
+    fn reset(&mut self) {
+        self.policy.reset();
+        self.first_poses = None;
+    }
 }
 
 fn quantised(v: &[f32]) -> Vec<f32> {
@@ -373,7 +412,9 @@ impl Controller for NormalisedController {
             }
         }
         let rgb = quantised(&obs.rgb);
-        Ok(self.policy.act(&rgb, obs.depth.as_deref(), &state)?)
+        let action = self.policy.act(&rgb, obs.depth.as_deref(), &state)?;
+        self.first_poses.get_or_insert_with(|| action.poses.clone());
+        Ok(action)
     }
 }
 
@@ -819,13 +860,14 @@ impl ClosedLoop {
                 let mut controller = NormalisedController {
                     policy,
                     normalization: normalization.cloned(),
+                    first_poses: None,
                 };
                 let summary = summaries.entry(condition).or_default();
                 for trial in 0..trials.trials {
                     // The same placements for every condition: the trials are paired.
                     let episode = episode_seed(seed, ti, u64::from(trial));
                     // Nothing carries over from the previous trial (a recurrent state).
-                    controller.policy.reset();
+                    controller.reset();
                     let mut world = World::new(
                         task,
                         Domain::Robot,
@@ -837,6 +879,10 @@ impl ClosedLoop {
                         episode,
                     )?;
                     let target_start = target_start(&world);
+                    let item_start = world
+                        .closest_approach()
+                        .is_some()
+                        .then(|| world.object_pose(0).translation);
                     let record = condition == Condition::Adapted
                         && recording.as_ref().is_some_and(|r| r.gifs > 0);
                     let shown = shown.as_ref().filter(|_| record);
@@ -857,7 +903,7 @@ impl ClosedLoop {
                         (r.outcome, r.steps, None)
                     };
                     let chosen = world.chosen();
-                    summary.add(&outcome, chosen);
+                    summary.add(&outcome, chosen, world.closest_approach());
                     episodes.push(EpisodeResult {
                         task_id: task.id(),
                         condition,
@@ -868,6 +914,9 @@ impl ClosedLoop {
                         chosen,
                         chosen_id: world.chosen_id(),
                         target_start: Some(target_start),
+                        closest_approach: world.closest_approach(),
+                        item_start,
+                        first_poses: controller.first_poses.take().unwrap_or_default(),
                         outcome: match outcome.kind {
                             OutcomeKind::Success => "success",
                             OutcomeKind::MisidentifiedTask => "misidentified-task",
@@ -1090,6 +1139,23 @@ mod tests {
     use super::*;
     use daml_sim::ObjectSet;
 
+    #[test]
+    fn reached_item_counts_the_approaches_within_the_grasp_radius() {
+        let missed = daml_sim::Outcome {
+            kind: OutcomeKind::ControlFailure,
+            reason: "object never picked up: the gripper closed away from it".into(),
+        };
+        let mut pushing = ConditionSummary::default();
+        pushing.add(&missed, None, None);
+        assert_eq!(pushing.reached_item, None);
+        let mut picking = ConditionSummary::default();
+        for offset in [[0.0, 0.02, -0.01], [0.01, -0.08, 0.0], [0.0, 0.0, 0.036]] {
+            picking.add(&missed, None, Some(offset));
+        }
+        assert_eq!(picking.reached_item, Some(1));
+        assert_eq!(picking.counts.control_failure, 3);
+    }
+
     /// The simulator source of `scene` rendering 16x16 frames.
     fn small_source(scene: SceneKind) -> SimSource {
         SimSource::new(SimSourceConfig {
@@ -1299,6 +1365,9 @@ mod tests {
             chosen,
             chosen_id: None,
             target_start: None,
+            closest_approach: None,
+            item_start: None,
+            first_poses: Vec::new(),
             outcome: String::new(),
             reason: String::new(),
             steps: 0,

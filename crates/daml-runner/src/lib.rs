@@ -1197,8 +1197,23 @@ mod tests {
             md.contains("pushing / DAML, temporal loss: unadapted 9/14, shuffled 2/19\n"),
             "{md}"
         );
+        // No grasping scene, no line on reaching the item.
+        assert!(!md.contains("within 3.5 cm of the item"), "{md}");
         // The controls survive a round trip through the table's JSON.
         let back: Table<Toy> = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
         assert_eq!(back, t);
+
+        // Pick-and-place cells say in how many episodes the arm reached the item.
+        let mut grasping = t;
+        for (k, n) in [("adapted", 6), ("unadapted", 0)] {
+            grasping.cells[0].controls.get_mut(k).unwrap().reached_item = Some(n);
+        }
+        let md = grasping.markdown();
+        assert!(
+            md.contains(
+                "before any grasp (the grasp radius; in the other episodes the arm never reached the item): pushing / DAML, temporal loss: adapted 6/24, unadapted 0/24\n"
+            ),
+            "{md}"
+        );
     }
 }

@@ -169,32 +169,14 @@ impl<E: Experiment> Table<E> {
             s.push_str(&failures.join("; "));
             s.push('\n');
         }
-        let chosen: Vec<String> = self
-            .cells
-            .iter()
-            .filter_map(|c| {
-                let rates: Vec<String> = Condition::ALL
-                    .iter()
-                    .filter_map(|k| {
-                        let r = c.controls.get(k.name())?;
-                        Some(format!(
-                            "{} {}",
-                            k.name(),
-                            r.chosen_target_rate
-                                .map_or_else(|| "-".into(), |t| format!("{:.0}%", 100.0 * t))
-                        ))
-                    })
-                    .collect();
-                (!rates.is_empty()).then(|| {
-                    format!(
-                        "{} / {}: {}",
-                        self.column_label(c.column_key()),
-                        c.label,
-                        rates.join(", ")
-                    )
-                })
-            })
-            .collect();
+        let chosen = self.condition_lines(|k, r| {
+            Some(format!(
+                "{} {}",
+                k.name(),
+                r.chosen_target_rate
+                    .map_or_else(|| "-".into(), |t| format!("{:.0}%", 100.0 * t))
+            ))
+        });
         if !chosen.is_empty() {
             s.push_str(
                 "\nControls: `shuffled` adapts to a demo of the mirrored task (target and distractor swapped), `unadapted` uses no demo, `oracle` adapts to a robot demo; same placements.\n",
@@ -213,39 +195,58 @@ impl<E: Experiment> Table<E> {
             s.push_str(&same.join("; "));
             s.push('\n');
         }
+        let reached = self.condition_lines(|k, r| {
+            r.reached_item
+                .map(|n| format!("{} {n}/{}", k.name(), r.counts.episodes))
+        });
+        if !reached.is_empty() {
+            s.push_str(
+                "\nThe grip point within 3.5 cm of the item before any grasp (the grasp radius; in the other episodes the arm never reached the item): ",
+            );
+            s.push_str(&reached.join("; "));
+            s.push('\n');
+        }
         s
+    }
+
+    /// One entry per cell with at least one condition for which `item` gives a text:
+    /// `column / row: item, item, ...`, over the conditions in [`Condition::ALL`]'s order.
+    fn condition_lines(
+        &self,
+        item: impl Fn(Condition, &ConditionSummary) -> Option<String>,
+    ) -> Vec<String> {
+        self.cells
+            .iter()
+            .filter_map(|c| {
+                let items: Vec<String> = Condition::ALL
+                    .iter()
+                    .filter_map(|k| item(*k, c.controls.get(k.name())?))
+                    .collect();
+                (!items.is_empty()).then(|| {
+                    format!(
+                        "{} / {}: {}",
+                        self.column_label(c.column_key()),
+                        c.label,
+                        items.join(", ")
+                    )
+                })
+            })
+            .collect()
     }
 
     /// Per cell, how often each control chose what the adapted policy chose in the same
     /// placements (cells evaluated before the count existed have none).
     fn same_choice_lines(&self) -> Vec<String> {
-        self.cells
-            .iter()
-            .filter_map(|c| {
-                let counts: Vec<String> = Condition::ALL
-                    .iter()
-                    .filter_map(|k| {
-                        let r = c.controls.get(k.name())?;
-                        (r.paired_with_adapted > 0).then(|| {
-                            format!(
-                                "{} {}/{}",
-                                k.name(),
-                                r.same_choice_as_adapted,
-                                r.paired_with_adapted
-                            )
-                        })
-                    })
-                    .collect();
-                (!counts.is_empty()).then(|| {
-                    format!(
-                        "{} / {}: {}",
-                        self.column_label(c.column_key()),
-                        c.label,
-                        counts.join(", ")
-                    )
-                })
+        self.condition_lines(|k, r| {
+            (r.paired_with_adapted > 0).then(|| {
+                format!(
+                    "{} {}/{}",
+                    k.name(),
+                    r.same_choice_as_adapted,
+                    r.paired_with_adapted
+                )
             })
-            .collect()
+        })
     }
 }
 

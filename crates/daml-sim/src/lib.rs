@@ -52,11 +52,12 @@ pub mod world;
 /// keys, so a dataset or trained cell from another revision is not reused.
 ///
 /// History: 1, the first world; 2, a task's objects and containers at least
-/// [`source::MIN_TASK_HUE_DISTANCE`] of hue apart (was 0.1 turn).
-pub const WORLD_REVISION: u32 = 2;
+/// [`source::MIN_TASK_HUE_DISTANCE`] of hue apart (was 0.1 turn); 3, pick-and-place items
+/// 5.6-7.2 cm across instead of 3.6-5.2 cm (placing's items are unchanged).
+pub const WORLD_REVISION: u32 = 3;
 
 /// The generator name written into every demo and dataset manifest, for example
-/// `daml-sim 0.1.0 world r2`.
+/// `daml-sim 0.1.0 world r3`.
 pub fn generator_name() -> String {
     format!(
         "daml-sim {} world r{WORLD_REVISION}",

@@ -359,9 +359,11 @@ pub fn object_spec(id: u32) -> ObjectSpec {
     let (lo, hi, hlo, hhi) = match set {
         ObjectSet::Pushing => (0.03, 0.045, 0.025, 0.045),
         ObjectSet::SimPush => (0.025, 0.04, 0.02, 0.04),
-        ObjectSet::Placing | ObjectSet::PickPlace | ObjectSet::SawyerPlacing => {
-            (0.018, 0.026, 0.018, 0.03)
-        }
+        ObjectSet::Placing | ObjectSet::SawyerPlacing => (0.018, 0.026, 0.018, 0.03),
+        // Pick-and-place items are picked up from the table, so the arm has to find them in
+        // the image: 5.6-7.2 cm across (4-5 px at 64x64), as wide as the smaller pushed
+        // objects, still between the open fingers (issue 9, twenty-sixth session).
+        ObjectSet::PickPlace => (0.028, 0.036, 0.02, 0.03),
     };
     let shape = if rng.random_bool(0.5) {
         ObjectShape::Box {

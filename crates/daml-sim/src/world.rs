@@ -97,6 +97,9 @@ pub struct World {
     pub(crate) last_gripper_close: bool,
     /// Whether the gripper was ever commanded closed (pick-and-place's failure split).
     pub(crate) ever_closed: bool,
+    /// Pick-and-place: the item's centre minus the grip point when they were closest before
+    /// the first grasp ([`World::closest_approach`]).
+    pub(crate) closest_approach: Option<[f64; 3]>,
     pub(crate) seed: u64,
     /// The tool orientation the scene starts with (pointing down at the table).
     pub(crate) down: [[f64; 3]; 3],
@@ -158,6 +161,7 @@ impl World {
             contact_pose: None,
             last_gripper_close: scene.starts_holding(),
             ever_closed: false,
+            closest_approach: None,
             seed,
             down,
         };
@@ -253,6 +257,14 @@ impl World {
     /// The gripper points at the first contact with the manipulated object, if it happened.
     pub fn contact_pose(&self) -> Option<[f32; 9]> {
         self.contact_pose
+    }
+
+    /// Pick-and-place: the item's centre minus the grip point (metres, world frame) where
+    /// they came closest up to the first grasp, measured wherever the grasp rule measures
+    /// (a grasp needs them within [`GRASP_RADIUS`] while the fingers close). `None` in
+    /// scenes without grasping.
+    pub fn closest_approach(&self) -> Option<[f64; 3]> {
+        self.closest_approach
     }
 
     /// What the actor chose first, as an index (0 = the target): in pushing and sim-push the
@@ -446,6 +458,7 @@ impl World {
         let sub_dt = dt / self.config.substeps as f64;
         for pose in &poses {
             self.actor.update_opening(sub_dt, &mut self.phys);
+            self.track_approach()?;
             self.grasp_if_between_fingers()?;
             let rp = to_rapier(pose);
             if let Some(b) = self.phys.bodies.get_mut(self.actor.body) {
@@ -576,8 +589,27 @@ impl World {
         {
             self.contact_pose = Some(self.gripper_points()?);
         }
+        self.track_approach()?;
         if self.scene.in_goal(self) {
             self.steps_in_goal += 1;
+        }
+        Ok(())
+    }
+
+    /// Keeps [`World::closest_approach`] up to date (scenes that grasp, until the first
+    /// grasp).
+    fn track_approach(&mut self) -> Result<()> {
+        if !self.scene.grasps_between_fingers() || self.contact_pose.is_some() {
+            return Ok(());
+        }
+        let grip = self.actor.grip_point(&self.actor.tool_pose()?);
+        let offset = crate::math::sub(self.object_pose(0).translation, grip);
+        let d = crate::math::norm(offset);
+        if self
+            .closest_approach
+            .is_none_or(|c| d < crate::math::norm(c))
+        {
+            self.closest_approach = Some(offset);
         }
         Ok(())
     }
@@ -774,6 +806,8 @@ mod tests {
         assert!(!steer_grip(&mut w, above, false, 40));
         assert!(steer_grip(&mut w, [item[0], item[1], grip_z], true, 10));
         assert!(w.contact_pose().is_some());
+        let caught = w.closest_approach().expect("a pick-and-place world");
+        assert!(crate::math::norm(caught) < GRASP_RADIUS, "{caught:?}");
 
         // Closed 15 cm above it, the fingers shut before the item is between them.
         let mut w = pick_place_world();
@@ -787,8 +821,19 @@ mod tests {
             w.outcome().reason,
             "object never picked up: the gripper closed away from it"
         );
+        // The closed fingers came down right above it and stopped on it, never grasping.
+        let missed = w.closest_approach().expect("a pick-and-place world");
+        assert!(missed[0].hypot(missed[1]) < 0.01, "{missed:?}");
+        assert!(missed[2] < 0.0, "{missed:?}");
+        assert!(w.contact_pose().is_none());
+        // Standing still at the start: as far away as it started.
         let mut w = pick_place_world();
+        let start = crate::math::sub(
+            w.object_pose(0).translation,
+            w.actor.grip_point(&w.tool_pose().unwrap()),
+        );
         w.track().unwrap();
+        assert_eq!(w.closest_approach(), Some(start));
         assert_eq!(
             w.outcome().reason,
             "object never picked up: the gripper never closed"

@@ -87,13 +87,13 @@ fn seeded_rollouts_are_deterministic_and_match_golden_digests() {
 /// The world revision the digests below were recorded at. A change of the digests means the
 /// simulation changed: bump `daml_sim::WORLD_REVISION` (so cached datasets are regenerated),
 /// then record the new digests and this revision together.
-const GOLDEN_REVISION: u32 = 2;
+const GOLDEN_REVISION: u32 = 3;
 
 /// Digests recorded from the rollouts above at [`GOLDEN_REVISION`].
 const GOLDEN: [u64; 4] = [
     0x1e7a_b5b8_dcc8_01d3,
     0x37a6_4807_7257_f78e,
-    0xf944_ccc6_04f3_f4e1,
+    0xc0ae_416f_28f9_95f4,
     0xf86f_7084_bf92_917b,
 ];
 
