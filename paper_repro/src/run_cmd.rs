@@ -401,7 +401,8 @@ impl OnBackend for EvalArgs {
         );
             if let Some(reached) = r.reached_item {
                 paper_repro::outln!(
-                    "            the grip point within 3.5 cm of the item before any grasp in {reached}/{} episodes",
+                    "            the grip point within {:.1} cm of the item before any grasp in {reached}/{} episodes",
+                    100.0 * daml_sim::world::GRASP_RADIUS,
                     n.episodes
                 );
             }

@@ -270,11 +270,9 @@ impl ConditionSummary {
         &mut self,
         outcome: &daml_sim::Outcome,
         chosen: Option<usize>,
-        closest_approach: Option<[f64; 3]>,
+        reached_item: Option<bool>,
     ) {
-        if let Some(offset) = closest_approach {
-            let reached =
-                offset.iter().map(|v| v * v).sum::<f64>().sqrt() < daml_sim::world::GRASP_RADIUS;
+        if let Some(reached) = reached_item {
             *self.reached_item.get_or_insert(0) += usize::from(reached);
         }
         self.counts.add(outcome);
@@ -903,7 +901,7 @@ impl ClosedLoop {
                         (r.outcome, r.steps, None)
                     };
                     let chosen = world.chosen();
-                    summary.add(&outcome, chosen, world.closest_approach());
+                    summary.add(&outcome, chosen, world.reached_item());
                     episodes.push(EpisodeResult {
                         task_id: task.id(),
                         condition,
@@ -1140,7 +1138,7 @@ mod tests {
     use daml_sim::ObjectSet;
 
     #[test]
-    fn reached_item_counts_the_approaches_within_the_grasp_radius() {
+    fn reached_item_counts_the_episodes_that_reached_the_item() {
         let missed = daml_sim::Outcome {
             kind: OutcomeKind::ControlFailure,
             reason: "object never picked up: the gripper closed away from it".into(),
@@ -1149,8 +1147,8 @@ mod tests {
         pushing.add(&missed, None, None);
         assert_eq!(pushing.reached_item, None);
         let mut picking = ConditionSummary::default();
-        for offset in [[0.0, 0.02, -0.01], [0.01, -0.08, 0.0], [0.0, 0.0, 0.036]] {
-            picking.add(&missed, None, Some(offset));
+        for reached in [true, false, false] {
+            picking.add(&missed, None, Some(reached));
         }
         assert_eq!(picking.reached_item, Some(1));
         assert_eq!(picking.counts.control_failure, 3);

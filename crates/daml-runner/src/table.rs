@@ -200,9 +200,10 @@ impl<E: Experiment> Table<E> {
                 .map(|n| format!("{} {n}/{}", k.name(), r.counts.episodes))
         });
         if !reached.is_empty() {
-            s.push_str(
-                "\nThe grip point within 3.5 cm of the item before any grasp (the grasp radius; in the other episodes the arm never reached the item): ",
-            );
+            s.push_str(&format!(
+                "\nThe grip point within {:.1} cm of the item before any grasp (the grasp radius; in the other episodes the arm never reached the item): ",
+                100.0 * daml_sim::world::GRASP_RADIUS
+            ));
             s.push_str(&reached.join("; "));
             s.push('\n');
         }

@@ -267,6 +267,13 @@ impl World {
         self.closest_approach
     }
 
+    /// Pick-and-place: whether the grip point came within [`GRASP_RADIUS`] of the item before
+    /// the first grasp ([`World::closest_approach`]); `None` in scenes without grasping.
+    pub fn reached_item(&self) -> Option<bool> {
+        self.closest_approach
+            .map(|offset| crate::math::norm(offset) < GRASP_RADIUS)
+    }
+
     /// What the actor chose first, as an index (0 = the target): in pushing and sim-push the
     /// first object moved more than the scene's
     /// [`SceneOutcome::chosen_displacement`](crate::SceneOutcome::chosen_displacement) from
@@ -808,6 +815,7 @@ mod tests {
         assert!(w.contact_pose().is_some());
         let caught = w.closest_approach().expect("a pick-and-place world");
         assert!(crate::math::norm(caught) < GRASP_RADIUS, "{caught:?}");
+        assert_eq!(w.reached_item(), Some(true));
 
         // Closed 15 cm above it, the fingers shut before the item is between them.
         let mut w = pick_place_world();
