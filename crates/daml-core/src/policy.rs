@@ -37,6 +37,15 @@ impl<B: Backend> Observations<B> {
         let [n, t, ..] = self.rgb.dims();
         (n, t)
     }
+
+    /// The first step of every demo: `T = 1`.
+    pub fn first_step(&self) -> Self {
+        Observations {
+            rgb: self.rgb.clone().narrow(1, 0, 1),
+            depth: self.depth.clone().map(|d| d.narrow(1, 0, 1)),
+            state: self.state.clone().narrow(1, 0, 1),
+        }
+    }
 }
 
 /// The distribution over the continuous action.

@@ -102,6 +102,19 @@ pub struct DamlConfig {
     /// paper. Left out of the serialised config when 0.
     #[serde(skip_serializing_if = "daml_core::is_default")]
     pub pose_teacher_forcing_from: u64,
+    /// Weight of the auxiliary pose loss of the *unadapted* policy (theta, no inner step)
+    /// on the outer demos, added to the meta-objective (default 0: none). Supervised on the
+    /// first step only when [`DamlConfig::aux_first_frame_only`], on every outer frame
+    /// otherwise. Not in the paper. Where a pose does not depend on the task, such as the
+    /// pick-and-place contact pose (the scene has one item), theta can locate it without
+    /// the video; meta-training without this term left theta's contact head blind to the
+    /// item (slope 0.02 on its lateral position) and the adapted one following it only
+    /// half-way (README, issue 9, twenty-sixth session). The term is part of a training
+    /// step's `meta_loss`, not of its `aux_loss` nor of the validation loss. Left out of the
+    /// serialised config at 0, so earlier cache keys stay valid; needs an auxiliary pose
+    /// head.
+    #[serde(skip_serializing_if = "daml_core::is_default")]
+    pub unadapted_aux_weight: f32,
 }
 
 fn is_one(v: &usize) -> bool {
@@ -126,6 +139,7 @@ impl Default for DamlConfig {
             zero_inner_state: false,
             pose_teacher_forcing: 0.0,
             pose_teacher_forcing_from: 0,
+            unadapted_aux_weight: 0.0,
         }
     }
 }
@@ -172,6 +186,17 @@ impl DamlConfig {
         if f > 0.0 && self.policy.aux_poses.is_empty() {
             return Err(LearnerError::Config(
                 "pose_teacher_forcing needs an auxiliary pose head (policy.aux_poses)".into(),
+            ));
+        }
+        let u = self.unadapted_aux_weight;
+        if !(u.is_finite() && u >= 0.0) {
+            return Err(LearnerError::Config(format!(
+                "unadapted_aux_weight must be non-negative, got {u}"
+            )));
+        }
+        if u > 0.0 && self.policy.aux_poses.is_empty() {
+            return Err(LearnerError::Config(
+                "unadapted_aux_weight needs an auxiliary pose head (policy.aux_poses)".into(),
             ));
         }
         if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
@@ -599,6 +624,27 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         (meta, bc, aux)
     }
 
+    /// The auxiliary pose loss of the unadapted policy `theta` on the outer demos (their
+    /// first step only with [`DamlConfig::aux_first_frame_only`]).
+    fn unadapted_aux_loss<BB: Backend<Device = B::Device>>(
+        &self,
+        theta: &ParamSet<BB>,
+        batch: &MetaBatch,
+    ) -> Tensor<BB, 1>
+    where
+        P: Policy<BB>,
+    {
+        let obs = batch.robot_observations::<BB>(&self.device);
+        let obs = if self.config.aux_first_frame_only {
+            obs.first_step()
+        } else {
+            obs
+        };
+        let targets = batch.robot_targets::<BB>(&self.device);
+        let out = self.policy.forward(theta, &obs);
+        self.policy.auxiliary_loss(&out, &targets).mean()
+    }
+
     fn check_batch(&self, batch: &MetaBatch) -> daml_core::Result<()> {
         batch.validate()?;
         let p = &self.config.policy;
@@ -728,7 +774,13 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             self.config.inner_steps,
             self.config.inner_grad_clip,
         )?;
-        let (meta, bc, aux) = self.outer_loss(&phi, batch, self.pose_teacher_forced());
+        let (mut meta, bc, aux) = self.outer_loss(&phi, batch, self.pose_teacher_forced());
+        if self.config.unadapted_aux_weight > 0.0 {
+            meta = meta
+                + self
+                    .unadapted_aux_loss(&theta, batch)
+                    .mul_scalar(self.config.unadapted_aux_weight);
+        }
         let stats = MetaStepStats {
             meta_loss: meta.clone().into_scalar().elem::<f64>(),
             bc_loss: bc.into_scalar().elem::<f64>(),

@@ -144,6 +144,15 @@ fn flat(g: &daml_learners::MetaGradients<B>) -> Vec<f64> {
         .collect()
 }
 
+/// Flattens psi's and alpha's meta-gradients.
+fn flat_psi(g: &daml_learners::MetaGradients<B>) -> Vec<f64> {
+    g.psi
+        .iter()
+        .chain(&g.inner_lr)
+        .flat_map(|t| t.clone().into_data().to_vec::<f64>().unwrap())
+        .collect()
+}
+
 #[test]
 fn a_meta_batch_split_over_threads_has_the_whole_batchs_gradient() {
     let device = Default::default();
@@ -294,6 +303,59 @@ fn pose_teacher_forcing_is_a_fraction_and_needs_a_pose_head() {
     };
     let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
     assert!(err.contains("pose_teacher_forcing_from"), "{err}");
+}
+
+#[test]
+fn the_unadapted_pose_loss_adds_theta_s_auxiliary_loss_to_the_meta_objective() {
+    let device = Default::default();
+    let batch = dummy_meta_batch(2, 4, 6, 2, 2, 29);
+    let with = |weight: f32| {
+        let config = DamlConfig {
+            unadapted_aux_weight: weight,
+            ..tiny_config("linear", 1)
+        };
+        Daml::<B>::new(config, &device).unwrap()
+    };
+    let plain = with(0.0);
+    let weighted = with(2.5);
+    let unadapted = plain.outer_objective(&plain.theta(), &batch).unwrap();
+    assert!(unadapted.aux_loss > 1e-6, "{unadapted:?}");
+    let g0 = plain.meta_gradients(&batch).unwrap();
+    let g1 = weighted.meta_gradients(&batch).unwrap();
+    let added = g1.stats.meta_loss - g0.stats.meta_loss;
+    assert!(
+        (added - 2.5 * unadapted.aux_loss).abs() < 1e-9,
+        "added {added}, theta's auxiliary loss {}",
+        unadapted.aux_loss
+    );
+    assert_eq!(
+        g1.stats.aux_loss, g0.stats.aux_loss,
+        "aux_loss stays the adapted one"
+    );
+    assert_ne!(flat(&g1), flat(&g0));
+    // Only theta's gradient changes: the term has no inner step, so psi and alpha do not
+    // reach it.
+    assert_eq!(flat_psi(&g1), flat_psi(&g0));
+}
+
+#[test]
+fn the_unadapted_pose_loss_weight_is_non_negative_and_needs_a_pose_head() {
+    let device = Default::default();
+    for bad in [-1.0, f32::NAN] {
+        let config = DamlConfig {
+            unadapted_aux_weight: bad,
+            ..tiny_config("linear", 1)
+        };
+        let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+        assert!(err.contains("unadapted_aux_weight"), "{err}");
+    }
+    let mut config = DamlConfig {
+        unadapted_aux_weight: 1.0,
+        ..tiny_config("linear", 1)
+    };
+    config.policy.aux_poses.clear();
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(err.contains("aux_poses"), "{err}");
 }
 
 #[test]
