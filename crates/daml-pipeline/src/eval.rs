@@ -326,6 +326,20 @@ pub struct EpisodeResult {
     /// an arm that never reached the item from a gripper that closed too early or never.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub closest_approach: Option<[f64; 3]>,
+    /// Pick-and-place: the item's centre minus the grip point (metres, as
+    /// `closest_approach`) when the gripper was first commanded closed
+    /// ([`World::first_close`]). Tells a gripper that closed too high above the item (large
+    /// negative z) from one that closed beside it (large x or y); absent where it never
+    /// closed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_close: Option<[f64; 3]>,
+    /// Pick-and-place: the control step of the first close command.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_close_step: Option<usize>,
+    /// Pick-and-place: how far the item had moved on the table from its start at the first
+    /// close command (metres): an item the open fingers knocked away before they closed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_close_item_moved: Option<f64>,
     /// Pick-and-place: the item's centre at the start (metres, as `closest_approach`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub item_start: Option<[f64; 3]>,
@@ -913,6 +927,9 @@ impl ClosedLoop {
                         chosen_id: world.chosen_id(),
                         target_start: Some(target_start),
                         closest_approach: world.closest_approach(),
+                        first_close: world.first_close().map(|c| c.offset),
+                        first_close_step: world.first_close().map(|c| c.step),
+                        first_close_item_moved: world.first_close().map(|c| c.item_moved),
                         item_start,
                         first_poses: controller.first_poses.take().unwrap_or_default(),
                         outcome: match outcome.kind {
@@ -1364,6 +1381,9 @@ mod tests {
             chosen_id: None,
             target_start: None,
             closest_approach: None,
+            first_close: None,
+            first_close_step: None,
+            first_close_item_moved: None,
             item_start: None,
             first_poses: Vec::new(),
             outcome: String::new(),

@@ -91,4 +91,4 @@ pub use scene::{Control, Scene, StateLayout};
 pub use source::{SimSource, SimSourceConfig, TrainingTasks};
 pub use task::{sample_task, SceneKind, SceneTask, Targets, TaskSpec};
 pub use view::SceneView;
-pub use world::{ActorSpec, Observation, World};
+pub use world::{ActorSpec, FirstClose, Observation, World};

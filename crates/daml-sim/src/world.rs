@@ -20,7 +20,7 @@ use crate::task::{SceneKind, Targets, TaskSpec};
 use crate::{Result, SimError};
 
 pub use crate::scenes::{
-    GRASP_RADIUS, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE,
+    GRASP_RADIUS, KNOCKED_AWAY, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE,
     SIM_PUSH_CHOSEN_DISPLACEMENT, SIM_PUSH_GOAL, SIM_PUSH_GOAL_SQ, SIM_PUSH_GOAL_STEPS,
 };
 
@@ -70,6 +70,20 @@ pub struct Observation {
     pub state: Vec<f32>,
 }
 
+/// Pick-and-place: the item and the grip point when the gripper was first commanded closed
+/// ([`World::first_close`]). It tells a gripper that closed too high above the item (a
+/// large negative `offset[2]`) from one that closed beside it, and one that knocked the
+/// item away before closing (`item_moved`) from one that missed where it stood.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstClose {
+    /// The item's centre minus the grip point (metres, world frame).
+    pub offset: [f64; 3],
+    /// The control step of the close command.
+    pub step: usize,
+    /// How far the item had moved on the table from its start ([`World::moved`]).
+    pub item_moved: f64,
+}
+
 /// The state of an episode.
 pub struct World {
     pub(crate) kind: SceneKind,
@@ -100,6 +114,9 @@ pub struct World {
     /// Pick-and-place: the item's centre minus the grip point when they were closest before
     /// the first grasp ([`World::closest_approach`]).
     pub(crate) closest_approach: Option<[f64; 3]>,
+    /// Pick-and-place: where the item and the grip point were when the gripper was first
+    /// commanded closed ([`World::first_close`]).
+    pub(crate) first_close: Option<FirstClose>,
     pub(crate) seed: u64,
     /// The tool orientation the scene starts with (pointing down at the table).
     pub(crate) down: [[f64; 3]; 3],
@@ -162,6 +179,7 @@ impl World {
             last_gripper_close: scene.starts_holding(),
             ever_closed: false,
             closest_approach: None,
+            first_close: None,
             seed,
             down,
         };
@@ -265,6 +283,12 @@ impl World {
     /// scenes without grasping.
     pub fn closest_approach(&self) -> Option<[f64; 3]> {
         self.closest_approach
+    }
+
+    /// Pick-and-place: the item and the grip point when the gripper was first commanded
+    /// closed. `None` in scenes without grasping and while the gripper never closed.
+    pub fn first_close(&self) -> Option<FirstClose> {
+        self.first_close
     }
 
     /// Pick-and-place: whether the grip point came within [`GRASP_RADIUS`] of the item before
@@ -495,6 +519,14 @@ impl World {
         self.last_gripper_close = close;
         self.actor.opening_target = if close { 0.0 } else { 1.0 };
         if close && !was {
+            if !self.ever_closed && self.scene.grasps_between_fingers() {
+                let grip = self.actor.grip_point(&self.actor.tool_pose()?);
+                self.first_close = Some(FirstClose {
+                    offset: crate::math::sub(self.object_pose(0).translation, grip),
+                    step: self.steps,
+                    item_moved: self.moved(0),
+                });
+            }
             self.ever_closed = true;
             self.grasp_if_between_fingers()?;
         }
@@ -816,6 +848,17 @@ mod tests {
         let caught = w.closest_approach().expect("a pick-and-place world");
         assert!(crate::math::norm(caught) < GRASP_RADIUS, "{caught:?}");
         assert_eq!(w.reached_item(), Some(true));
+        // The close command came 5 cm above the grip height, after the 40 steps of the
+        // descent at most.
+        let closed = w.first_close().expect("the gripper closed");
+        let offset = closed.offset;
+        assert!(
+            (offset[2] - (item[2] - above[2])).abs() < 0.01,
+            "{closed:?}"
+        );
+        assert!(offset[0].hypot(offset[1]) < 0.01, "{closed:?}");
+        assert!((1..=40).contains(&closed.step), "{closed:?}");
+        assert!(closed.item_moved < 0.001, "{closed:?}");
 
         // Closed 15 cm above it, the fingers shut before the item is between them.
         let mut w = pick_place_world();
@@ -834,6 +877,9 @@ mod tests {
         assert!(missed[0].hypot(missed[1]) < 0.01, "{missed:?}");
         assert!(missed[2] < 0.0, "{missed:?}");
         assert!(w.contact_pose().is_none());
+        // What tells it from a grasp beside the item: it closed 15 cm too high.
+        let closed = w.first_close().expect("the gripper closed").offset;
+        assert!((closed[2] - (item[2] - high[2])).abs() < 0.01, "{closed:?}");
         // Standing still at the start: as far away as it started.
         let mut w = pick_place_world();
         let start = crate::math::sub(
@@ -842,9 +888,41 @@ mod tests {
         );
         w.track().unwrap();
         assert_eq!(w.closest_approach(), Some(start));
+        assert_eq!(w.first_close(), None);
         assert_eq!(
             w.outcome().reason,
             "object never picked up: the gripper never closed"
+        );
+    }
+
+    #[test]
+    fn an_item_the_open_fingers_push_away_is_named_knocked_away() {
+        // The open gripper comes down 4 cm behind the item (nearer the robot):
+        // a finger lands on it and pushes it along the table before the gripper closes.
+        let mut w = pick_place_world();
+        let item = w.object_pose(0).translation;
+        let grip_z = item[2].max(0.03);
+        assert!(!steer_grip(
+            &mut w,
+            [item[0] - 0.04, item[1], 0.12],
+            false,
+            40
+        ));
+        assert!(!steer_grip(
+            &mut w,
+            [item[0] - 0.04, item[1], grip_z],
+            false,
+            30
+        ));
+        for _ in 0..8 {
+            w.step_twist(&Twist::default(), Some(true)).unwrap();
+        }
+        w.track().unwrap();
+        let closed = w.first_close().expect("the gripper closed");
+        assert!(closed.item_moved > KNOCKED_AWAY, "{closed:?}");
+        assert_eq!(
+            w.outcome().reason,
+            "object never picked up: the open gripper knocked it away"
         );
     }
 

@@ -8,7 +8,7 @@ use crate::layout::Layout;
 use crate::objects::{object_spec, ObjectSpec};
 use crate::outcome::{Outcome, OutcomeKind};
 use crate::task::TaskSpec;
-use crate::world::World;
+use crate::world::{World, KNOCKED_AWAY};
 use crate::{Result, SimError};
 
 /// Places the task's containers in three slots 20 cm apart along y (shuffled), around
@@ -71,7 +71,12 @@ pub(super) fn container_outcome(world: &World, picks: bool) -> Outcome {
             if world.is_holding() {
                 "object still held".into()
             } else if picks && world.contact_pose().is_none() {
-                if world.ever_closed {
+                if world
+                    .first_close()
+                    .is_some_and(|c| c.item_moved > KNOCKED_AWAY)
+                {
+                    "object never picked up: the open gripper knocked it away".into()
+                } else if world.ever_closed {
                     "object never picked up: the gripper closed away from it".into()
                 } else {
                     "object never picked up: the gripper never closed".into()

@@ -7,7 +7,7 @@ mod placing;
 mod pushing;
 mod sim_push;
 
-pub use pick_place::{PickPlace, GRASP_RADIUS};
+pub use pick_place::{PickPlace, GRASP_RADIUS, KNOCKED_AWAY};
 pub use placing::Placing;
 pub use pushing::{Pushing, LEFT_GRIPPER_RADIUS, LEFT_GRIPPER_Y, PUSH_GOAL_DISTANCE};
 pub use sim_push::{

@@ -20,6 +20,11 @@ use crate::Result;
 /// fingers to catch it.
 pub const GRASP_RADIUS: f64 = 0.035;
 
+/// Pick-and-place: an item that has moved this far on the table when the gripper first
+/// closes was pushed there by the open fingers (the failure "the open gripper knocked it
+/// away", not "closed away from it").
+pub const KNOCKED_AWAY: f64 = 0.02;
+
 /// The pick-and-place scene.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PickPlace;
