@@ -108,9 +108,10 @@ pub struct DamlConfig {
     /// otherwise. Not in the paper. Where a pose does not depend on the task, such as the
     /// pick-and-place contact pose (the scene has one item), theta can locate it without
     /// the video; meta-training without this term left theta's contact head blind to the
-    /// item (slope 0.02 on its lateral position) and the adapted one following it only
-    /// half-way (README, issue 9, twenty-sixth session). The term is part of a training
-    /// step's `meta_loss`, not of its `aux_loss` nor of the validation loss. Left out of the
+    /// item (slope 0.02-0.08 on its lateral position) and the adapted one following it
+    /// only half-way; with it both follow the item (slope 0.93-0.97; README, issue 9,
+    /// twenty-sixth and twenty-seventh sessions). The term is part of a training step's
+    /// `meta_loss`, not of its `aux_loss` nor of the validation loss. Left out of the
     /// serialised config at 0, so earlier cache keys stay valid; needs an auxiliary pose
     /// head.
     #[serde(skip_serializing_if = "daml_core::is_default")]
