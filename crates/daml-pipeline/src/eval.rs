@@ -915,6 +915,7 @@ impl ClosedLoop {
                         (r.outcome, r.steps, None)
                     };
                     let chosen = world.chosen();
+                    let first_close = world.first_close();
                     summary.add(&outcome, chosen, world.reached_item());
                     episodes.push(EpisodeResult {
                         task_id: task.id(),
@@ -927,9 +928,9 @@ impl ClosedLoop {
                         chosen_id: world.chosen_id(),
                         target_start: Some(target_start),
                         closest_approach: world.closest_approach(),
-                        first_close: world.first_close().map(|c| c.offset),
-                        first_close_step: world.first_close().map(|c| c.step),
-                        first_close_item_moved: world.first_close().map(|c| c.item_moved),
+                        first_close: first_close.map(|c| c.offset),
+                        first_close_step: first_close.map(|c| c.step),
+                        first_close_item_moved: first_close.map(|c| c.item_moved),
                         item_start,
                         first_poses: controller.first_poses.take().unwrap_or_default(),
                         outcome: match outcome.kind {

@@ -520,9 +520,8 @@ impl World {
         self.actor.opening_target = if close { 0.0 } else { 1.0 };
         if close && !was {
             if !self.ever_closed && self.scene.grasps_between_fingers() {
-                let grip = self.actor.grip_point(&self.actor.tool_pose()?);
                 self.first_close = Some(FirstClose {
-                    offset: crate::math::sub(self.object_pose(0).translation, grip),
+                    offset: self.item_minus_grip()?,
                     step: self.steps,
                     item_moved: self.moved(0),
                 });
@@ -563,13 +562,17 @@ impl World {
         {
             return Ok(());
         }
-        let tool = self.actor.tool_pose()?;
-        let grip = self.actor.grip_point(&tool);
-        let d = crate::math::norm(crate::math::sub(self.object_pose(0).translation, grip));
-        if d < GRASP_RADIUS {
+        if crate::math::norm(self.item_minus_grip()?) < GRASP_RADIUS {
             self.grasp(0, false)?;
         }
         Ok(())
+    }
+
+    /// Pick-and-place: the item's centre minus the grip point (metres, world frame), what
+    /// the grasp rule, the closest approach and the first close measure.
+    fn item_minus_grip(&self) -> Result<[f64; 3]> {
+        let grip = self.actor.grip_point(&self.actor.tool_pose()?);
+        Ok(crate::math::sub(self.object_pose(0).translation, grip))
     }
 
     /// The finger opening at which the fingers touch object `i` (the human hand: a fixed one).
@@ -641,8 +644,7 @@ impl World {
         if !self.scene.grasps_between_fingers() || self.contact_pose.is_some() {
             return Ok(());
         }
-        let grip = self.actor.grip_point(&self.actor.tool_pose()?);
-        let offset = crate::math::sub(self.object_pose(0).translation, grip);
+        let offset = self.item_minus_grip()?;
         let d = crate::math::norm(offset);
         if self
             .closest_approach
