@@ -594,19 +594,18 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         ((s + 1.0) * f).floor() > (s * f).floor()
     }
 
-    /// The meta-objective on the outer demos; with `teacher_forced`, the action layers read
-    /// the demos' true auxiliary poses.
+    /// The meta-objective on the outer demos' observations and targets; with
+    /// `teacher_forced`, the action layers read the demos' true auxiliary poses.
     fn outer_loss<BB: Backend<Device = B::Device>>(
         &self,
         phi: &ParamSet<BB>,
-        batch: &MetaBatch,
+        obs: &Observations<BB>,
+        targets: &Targets<BB>,
         teacher_forced: bool,
     ) -> (Tensor<BB, 1>, Tensor<BB, 1>, Tensor<BB, 1>)
     where
         P: Policy<BB>,
     {
-        let obs = batch.robot_observations::<BB>(&self.device);
-        let targets = batch.robot_targets::<BB>(&self.device);
         let given: Vec<Tensor<BB, 2>> = if teacher_forced {
             Policy::<BB>::aux_poses(&self.policy)
                 .iter()
@@ -615,12 +614,12 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         } else {
             Vec::new()
         };
-        let mut out = self.policy.forward_with_given_poses(phi, &obs, &given);
-        let bc = self.policy.behaviour_cloning_loss(&out, &targets).mean();
+        let mut out = self.policy.forward_with_given_poses(phi, obs, &given);
+        let bc = self.policy.behaviour_cloning_loss(&out, targets).mean();
         if self.config.aux_first_frame_only {
             out.poses = out.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
         }
-        let aux = self.policy.auxiliary_loss(&out, &targets).mean();
+        let aux = self.policy.auxiliary_loss(&out, targets).mean();
         let meta = bc.clone() + aux.clone().mul_scalar(self.config.aux_weight);
         (meta, bc, aux)
     }
@@ -630,20 +629,18 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     fn unadapted_aux_loss<BB: Backend<Device = B::Device>>(
         &self,
         theta: &ParamSet<BB>,
-        batch: &MetaBatch,
+        obs: &Observations<BB>,
+        targets: &Targets<BB>,
     ) -> Tensor<BB, 1>
     where
         P: Policy<BB>,
     {
-        let obs = batch.robot_observations::<BB>(&self.device);
-        let obs = if self.config.aux_first_frame_only {
-            obs.first_step()
+        let out = if self.config.aux_first_frame_only {
+            self.policy.forward(theta, &obs.first_step())
         } else {
-            obs
+            self.policy.forward(theta, obs)
         };
-        let targets = batch.robot_targets::<BB>(&self.device);
-        let out = self.policy.forward(theta, &obs);
-        self.policy.auxiliary_loss(&out, &targets).mean()
+        self.policy.auxiliary_loss(&out, targets).mean()
     }
 
     fn check_batch(&self, batch: &MetaBatch) -> daml_core::Result<()> {
@@ -775,11 +772,14 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             self.config.inner_steps,
             self.config.inner_grad_clip,
         )?;
-        let (mut meta, bc, aux) = self.outer_loss(&phi, batch, self.pose_teacher_forced());
+        let outer_obs = batch.robot_observations::<Inner<B>>(&self.device);
+        let outer_targets = batch.robot_targets::<Inner<B>>(&self.device);
+        let (mut meta, bc, aux) =
+            self.outer_loss(&phi, &outer_obs, &outer_targets, self.pose_teacher_forced());
         if self.config.unadapted_aux_weight > 0.0 {
             meta = meta
                 + self
-                    .unadapted_aux_loss(&theta, batch)
+                    .unadapted_aux_loss(&theta, &outer_obs, &outer_targets)
                     .mul_scalar(self.config.unadapted_aux_weight);
         }
         let stats = MetaStepStats {
@@ -908,7 +908,9 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         batch: &MetaBatch,
     ) -> daml_core::Result<MetaStepStats> {
         self.check_batch(batch)?;
-        let (meta, bc, aux) = self.outer_loss(phi, batch, false);
+        let obs = batch.robot_observations::<B>(&self.device);
+        let targets = batch.robot_targets::<B>(&self.device);
+        let (meta, bc, aux) = self.outer_loss(phi, &obs, &targets, false);
         Ok(MetaStepStats {
             meta_loss: meta.into_scalar().elem::<f64>(),
             bc_loss: bc.into_scalar().elem::<f64>(),
