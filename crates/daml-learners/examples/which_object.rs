@@ -27,7 +27,8 @@
 //! e.g. `loss=end-point` or `loss=end-map`),
 //! `hold` (0|1: the `end-point` loss's `hold_features`), `mass` (0|1: the `temporal` and
 //! `linear` losses' `template_mass`, the template map's mass around each feature point as
-//! more inputs; with `template=1`), `bias` (0|1: the `temporal` loss's `bias`).
+//! more inputs; with `template=1`), `bias` (0|1: the `temporal` loss's `bias`),
+//! `learn_alpha` (0|1, default 1: meta-learn the inner step size; 0 keeps `alpha`).
 
 #[path = "../tests/integration/support/mod.rs"]
 mod support;
@@ -77,6 +78,7 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "hold" => o.hold_features = flag(v),
                 "mass" => o.template_mass = flag(v),
                 "bias" => o.loss_bias = flag(v),
+                "learn_alpha" => o.learn_alpha = flag(v),
                 "adapt" => {
                     o.adapted = match v {
                         "all" => daml_nn::AdaptedParams::All,

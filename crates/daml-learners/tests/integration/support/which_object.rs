@@ -81,6 +81,8 @@ pub struct Problem {
     pub template_mass: bool,
     /// The `temporal` loss's `bias` option (learned biases in its convolutions).
     pub loss_bias: bool,
+    /// Meta-learn the inner step size (`DamlConfig::learn_inner_lr`); false keeps `alpha`.
+    pub learn_alpha: bool,
 }
 
 impl Default for Problem {
@@ -107,6 +109,7 @@ impl Default for Problem {
             hold_features: false,
             template_mass: false,
             loss_bias: false,
+            learn_alpha: true,
         }
     }
 }
@@ -400,7 +403,7 @@ pub fn config(o: &Problem) -> DamlConfig {
             },
         },
         inner_lr: o.alpha,
-        learn_inner_lr: true,
+        learn_inner_lr: o.learn_alpha,
         inner_steps: o.steps,
         adam: AdamConfig {
             lr: 2e-3,
