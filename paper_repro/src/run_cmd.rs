@@ -188,7 +188,8 @@ pub struct TableArgs {
     /// paper's sizes), and for table1 quick (the README's main command).
     #[arg(long, default_value = "cpu")]
     preset: String,
-    /// A preset file used instead of a shipped preset.
+    /// A preset file used instead of a shipped preset (`extends = "other.toml"` in it builds
+    /// on another file, its tables merged over the other's).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Output folder (default out/<table>-<preset>, e.g. out/table1-cpu); an earlier run

@@ -11,8 +11,12 @@
 //! ```
 //! keys: `loss` (an adaptation loss's registry name: temporal, linear, end-point, ...), `alpha` (inner step size), `steps` (inner steps),
 //! `filters`, `size`, `every`, `seed`, `gate` (0|1: `PolicyConfig::feature_gate`),
-//! `hues` (random hues at least this many turns apart instead of six colours), `arm` (0|1:
-//! the robot frames show the arm on a straight path to the target, the copycat cue),
+//! `hues` (random hues at least this many turns apart instead of six colours; held-out
+//! colours then are new), `groups` (with `placing=1`: training colours from this many fixed
+//! triples, as the placing scene's 43 groups of containers), `arm` (0|1:
+//! the robot frames show the arm on a straight path to the target, the copycat cue; with
+//! `placing=1` a gripper holding the item), `human_arm` (0|1, with `placing=1`: a forearm
+//! carries the item in the human video),
 //! `mixture` (0|1: a 20-mode mixture action head; the losses printed are then its NLL),
 //! `convs` (`cpu`: the cpu preset's three 3x3 layers with strides 2, 2, 1; `s211`: strides
 //! 2, 1, 1; `s122`: strides 1, 2, 2), `placing` (0|1:
@@ -28,7 +32,9 @@
 //! `hold` (0|1: the `end-point` loss's `hold_features`), `mass` (0|1: the `temporal` and
 //! `linear` losses' `template_mass`, the template map's mass around each feature point as
 //! more inputs; with `template=1`), `bias` (0|1: the `temporal` loss's `bias`),
-//! `learn_alpha` (0|1, default 1: meta-learn the inner step size; 0 keeps `alpha`).
+//! `learn_alpha` (0|1, default 1: meta-learn the inner step size; 0 keeps `alpha`),
+//! `pose` (0|1: a final-pose head on all feature points, supervised on the first frame with
+//! weight 5, as the placing scene's; see `Problem::final_pose`).
 
 #[path = "../tests/integration/support/mod.rs"]
 mod support;
@@ -60,7 +66,9 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "seed" => o.seed = v.parse().map_err(|_| bad(k, v))?,
                 "gate" => o.gate = flag(v),
                 "hues" => o.hue_distance = Some(v.parse().map_err(|_| bad(k, v))?),
+                "groups" => o.groups = Some(v.parse().map_err(|_| bad(k, v))?),
                 "arm" => o.arm = flag(v),
+                "human_arm" => o.human_arm = flag(v),
                 "mixture" => o.mixture = flag(v),
                 "convs" => {
                     o.strides = match v {
@@ -79,6 +87,7 @@ fn parse() -> Result<(usize, usize, Problem), String> {
                 "mass" => o.template_mass = flag(v),
                 "bias" => o.loss_bias = flag(v),
                 "learn_alpha" => o.learn_alpha = flag(v),
+                "pose" => o.final_pose = flag(v),
                 "adapt" => {
                     o.adapted = match v {
                         "all" => daml_nn::AdaptedParams::All,

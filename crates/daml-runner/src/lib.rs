@@ -39,6 +39,11 @@
 //! tables, deep-merged with the scene's `[scene.<name>.*]` overrides (and a column's `eval`
 //! overrides) and then the row's `loss`; the result is checked against the [`DataConfig`] and the pipeline's
 //! `deny_unknown_fields` configs before anything runs.
+//!
+//! A preset file may build on another: `extends = "other.toml"` (a path relative to the
+//! file) takes the other file's settings and deep-merges this file's on top, tables key by
+//! key, any other value (arrays such as `[[rows]]` included) replacing the inherited one. So
+//! a recipe that changes three settings of another is those three lines.
 
 use std::collections::BTreeMap;
 use std::marker::PhantomData;
@@ -59,6 +64,7 @@ use sha2::{Digest, Sha256};
 
 mod cells;
 mod error;
+mod extends;
 mod table;
 
 pub use error::{Result, RunnerError};
@@ -371,6 +377,14 @@ fn resolve<T: serde::de::DeserializeOwned>(
         })
 }
 
+/// The text of a file.
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| RunnerError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 fn config_error(message: String) -> RunnerError {
     RunnerError::Config(message)
 }
@@ -393,22 +407,35 @@ impl<E: Experiment> ExperimentConfig<E> {
         Self::parse(text, &format!("preset {name}"))
     }
 
-    /// Reads a preset file.
+    /// Reads a preset file, resolving its `extends` chain (see the crate docs).
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| RunnerError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse(&text, &path.display().to_string())
+        let origin = path.display().to_string();
+        match extends::resolved_table(path)? {
+            Some(table) => Self::from_table(table, &origin),
+            // Parsed from the text, so that errors point at the line.
+            None => Self::parse(&read_text(path)?, &origin),
+        }
     }
 
     /// Parses and checks a preset (against the built-in learners); `origin` names it in
-    /// errors.
+    /// errors. `extends` is a key of preset files only ([`ExperimentConfig::from_file`]).
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
         let c: Self = toml::from_str(text).map_err(|source| RunnerError::Toml {
             context: format!("{origin}: invalid {} config", E::ID),
             source: Box::new(source),
         })?;
+        c.plan(origin)?;
+        Ok(c)
+    }
+
+    /// A preset from an `extends` chain's merged table.
+    fn from_table(table: toml::Table, origin: &str) -> Result<Self> {
+        let c: Self = toml::Value::Table(table)
+            .try_into()
+            .map_err(|source| RunnerError::Toml {
+                context: format!("{origin}: invalid {} config", E::ID),
+                source: Box::new(source),
+            })?;
         c.plan(origin)?;
         Ok(c)
     }
@@ -977,6 +1004,29 @@ mod tests {
             fingerprint: String::new(),
             eval: None,
         }
+    }
+
+    #[test]
+    fn a_preset_file_extends_another_and_is_checked_as_a_whole() {
+        let dir =
+            std::env::temp_dir().join(format!("daml-runner-from-file-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("base.toml"), Toy::PRESETS[0].1).unwrap();
+        std::fs::write(
+            dir.join("child.toml"),
+            "extends = \"base.toml\"\nseed = 9\n[data]\nheight = 16\n",
+        )
+        .unwrap();
+        let c = ExperimentConfig::<Toy>::from_file(&dir.join("child.toml")).unwrap();
+        assert_eq!((c.seed, c.rows.len()), (9, 1));
+        assert_eq!(c.data["width"].as_integer(), Some(32));
+        assert_eq!(c.data["height"].as_integer(), Some(16));
+        std::fs::write(dir.join("bad.toml"), "extends = \"base.toml\"\nsed = 9\n").unwrap();
+        let e = ExperimentConfig::<Toy>::from_file(&dir.join("bad.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.toml") && e.contains("sed"), "{e}");
     }
 
     #[test]

@@ -46,10 +46,21 @@ pub struct Problem {
     pub seed: u64,
     /// `PolicyConfig::feature_gate`.
     pub gate: bool,
-    /// Colours: `None` the six-colour palette, `Some(d)` random hues at least `d` turns apart.
+    /// Colours: `None` the six-colour palette, `Some(d)` random hues at least `d` turns apart
+    /// (in the placing analog, every two of the three). With random hues the held-out tasks'
+    /// colours are new, as the scenes' held-out objects are.
     pub hue_distance: Option<f32>,
-    /// Robot frames show the arm moving along a straight path to the target.
+    /// The placing analog's training tasks draw their colours from this many fixed triples
+    /// (each with a random one of its colours as the target), as the placing scene's draw
+    /// their containers from 43 groups of 3; `None`: fresh colours for every task.
+    pub groups: Option<usize>,
+    /// Robot frames show the arm moving along a straight path to the target (in the
+    /// placing analog: a grey gripper holding the white item, as in the placing scene).
     pub arm: bool,
+    /// The placing analog's human video shows a forearm (a skin-coloured strip from the
+    /// image's bottom edge to the item) carrying the item, as the placing scene's human
+    /// demonstrator does.
+    pub human_arm: bool,
     /// A 20-mode mixture action head instead of regression.
     pub mixture: bool,
     /// Three 3x3 conv layers with these strides (the cpu preset's are 2, 2, 1) instead of
@@ -81,6 +92,10 @@ pub struct Problem {
     pub template_mass: bool,
     /// The `temporal` loss's `bias` option (learned biases in its convolutions).
     pub loss_bias: bool,
+    /// A final-pose head (the target's centre) on all the feature points, supervised on the
+    /// first frame with weight 5 and fed to the action layers, as in the placing scene's
+    /// policy (`aux_poses = ["final"]`, `aux_weight = 5`, `aux_first_frame_only`).
+    pub final_pose: bool,
     /// Meta-learn the inner step size (`DamlConfig::learn_inner_lr`); false keeps `alpha`.
     pub learn_alpha: bool,
 }
@@ -97,7 +112,9 @@ impl Default for Problem {
             seed: 1,
             gate: false,
             hue_distance: None,
+            groups: None,
             arm: false,
+            human_arm: false,
             mixture: false,
             strides: None,
             placing: false,
@@ -109,6 +126,7 @@ impl Default for Problem {
             hold_features: false,
             template_mass: false,
             loss_bias: false,
+            final_pose: false,
             learn_alpha: true,
         }
     }
@@ -187,20 +205,7 @@ pub fn task(rng: &mut ChaCha8Rng, o: &Problem, colours: [[f32; 3]; 2]) -> TaskDe
     let goal = centre(robot_at[0], size);
     let mut robot = scene(size, robot_at, colours);
     let states: Vec<f32> = if o.arm {
-        // A straight path from a random start towards the target, shown in the frames.
-        let start = [
-            rng.random_range(-1.0f32..1.0),
-            rng.random_range(-1.0f32..1.0),
-        ];
-        let mut states = Vec::with_capacity(T * 2);
-        for t in 0..T {
-            let a = 0.8 * t as f32 / (T - 1) as f32;
-            let p = [0, 1].map(|i| start[i] + a * (goal[i] - start[i]));
-            let px = p.map(|v| (((v + 1.0) / 2.0) * (size - q) as f32).round() as usize);
-            paint(&mut robot, t, px, [0.6, 0.6, 0.6]);
-            states.extend(p);
-        }
-        states
+        arm_path(rng, &mut robot, goal, false)
     } else {
         (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect()
     };
@@ -244,6 +249,53 @@ fn paint_item(frames: &mut Frames, t: usize, centre: [f32; 2]) {
     }
 }
 
+/// A skin-coloured strip, a container's side wide, from the middle of the image's bottom
+/// edge up to `centre` pixels: the forearm of [`Problem::human_arm`].
+fn paint_forearm(frames: &mut Frames, t: usize, centre: [f32; 2]) {
+    const SKIN: [f32; 3] = [0.9, 0.7, 0.55];
+    let s = frames.width;
+    let radius = side(s) as f32 / 2.0;
+    let bottom = [s as f32 / 2.0, s as f32];
+    let d = [centre[0] - bottom[0], centre[1] - bottom[1]];
+    let len2 = (d[0] * d[0] + d[1] * d[1]).max(1e-6);
+    for y in 0..s {
+        for x in 0..s {
+            let p = [x as f32 + 0.5 - bottom[0], y as f32 + 0.5 - bottom[1]];
+            let u = ((p[0] * d[0] + p[1] * d[1]) / len2).clamp(0.0, 1.0);
+            let off = [p[0] - u * d[0], p[1] - u * d[1]];
+            if off[0] * off[0] + off[1] * off[1] <= radius * radius {
+                for (c, v) in SKIN.iter().enumerate() {
+                    frames.data[((t * 3 + c) * s + y) * s + x] = *v;
+                }
+            }
+        }
+    }
+}
+
+/// [`Problem::arm`]: robot states on a straight path from a random start to 0.8 of the way
+/// to `goal`, each frame showing a grey arm there, holding the white item at its centre if
+/// `holding` (the placing analog). Returns the states (x, y per frame).
+fn arm_path(rng: &mut ChaCha8Rng, robot: &mut Frames, goal: [f32; 2], holding: bool) -> Vec<f32> {
+    let size = robot.width;
+    let q = side(size);
+    let start = [
+        rng.random_range(-1.0f32..1.0),
+        rng.random_range(-1.0f32..1.0),
+    ];
+    let mut states = Vec::with_capacity(T * 2);
+    for t in 0..T {
+        let a = 0.8 * t as f32 / (T - 1) as f32;
+        let p = [0, 1].map(|i| start[i] + a * (goal[i] - start[i]));
+        let px = p.map(|v| (((v + 1.0) / 2.0) * (size - q) as f32).round() as usize);
+        paint(robot, t, px, [0.6, 0.6, 0.6]);
+        if holding {
+            paint_item(robot, t, px.map(|v| v as f32 + q as f32 / 2.0));
+        }
+        states.extend(p);
+    }
+    states
+}
+
 /// The placing analog's task (see [`Problem::placing`]); `colours[0]` is the target.
 pub fn placing_task(rng: &mut ChaCha8Rng, o: &Problem, colours: &[[f32; 3]]) -> TaskDemos {
     let size = o.size;
@@ -269,6 +321,9 @@ pub fn placing_task(rng: &mut ChaCha8Rng, o: &Problem, colours: &[[f32; 3]]) -> 
     for t in 0..T {
         let a = (t as f32 / (T - 2) as f32).min(1.0);
         let at = [0, 1].map(|i| start[i] + a * (end[i] - start[i]));
+        if o.human_arm {
+            paint_forearm(&mut human, t, at);
+        }
         paint_item(&mut human, t, at);
     }
     // Robot demo: the squares elsewhere, and actions from the state to the target.
@@ -276,15 +331,30 @@ pub fn placing_task(rng: &mut ChaCha8Rng, o: &Problem, colours: &[[f32; 3]]) -> 
     let goal = centre(robot_at[0], size);
     let mut robot = fresh();
     paint_all(&mut robot, &robot_at);
-    let states: Vec<f32> = (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let states: Vec<f32> = if o.arm {
+        arm_path(rng, &mut robot, goal, true)
+    } else {
+        (0..T * 2).map(|_| rng.random_range(-1.0f32..1.0)).collect()
+    };
     let actions: Vec<f32> = (0..T * 2).map(|i| goal[i % 2] - states[i]).collect();
     let mut task = super::synthetic_task("placing".into(), human, robot, states, actions);
     task.robot.final_pose = goal.to_vec();
     task
 }
 
-/// Three distinct palette colours for the placing analog.
-pub fn placing_colours(rng: &mut ChaCha8Rng) -> [[f32; 3]; 3] {
+/// Three colours for a placing analog task, `[0]` the target: distinct palette colours, or
+/// random hues every two at least [`Problem::hue_distance`] apart.
+pub fn placing_colours(rng: &mut ChaCha8Rng, o: &Problem) -> [[f32; 3]; 3] {
+    if let Some(d) = o.hue_distance {
+        let hues = loop {
+            let h: [f32; 3] = std::array::from_fn(|_| rng.random_range(0.0f32..1.0));
+            let apart = |a: f32, b: f32| (a - b).abs().min(1.0 - (a - b).abs()) >= d;
+            if apart(h[0], h[1]) && apart(h[0], h[2]) && apart(h[1], h[2]) {
+                break h;
+            }
+        };
+        return hues.map(hsv);
+    }
     let a = rng.random_range(0..PALETTE.len());
     let b = (a + rng.random_range(1..PALETTE.len())) % PALETTE.len();
     let c = loop {
@@ -294,6 +364,19 @@ pub fn placing_colours(rng: &mut ChaCha8Rng) -> [[f32; 3]; 3] {
         }
     };
     [PALETTE[a], PALETTE[b], PALETTE[c]]
+}
+
+/// A training task's colours in the placing analog: fresh ones, or one of the
+/// [`Problem::groups`] fixed triples (from their own seed) with a random target.
+fn training_placing_colours(rng: &mut ChaCha8Rng, o: &Problem) -> [[f32; 3]; 3] {
+    let Some(n) = o.groups else {
+        return placing_colours(rng, o);
+    };
+    let mut pool_rng = ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(7_000));
+    let pool: Vec<[[f32; 3]; 3]> = (0..n).map(|_| placing_colours(&mut pool_rng, o)).collect();
+    let mut c = pool[rng.random_range(0..n)];
+    c.swap(0, rng.random_range(0..3));
+    c
 }
 
 fn hsv(h: f32) -> [f32; 3] {
@@ -361,7 +444,7 @@ pub fn config(o: &Problem) -> DamlConfig {
             },
             pose_attention: o.pose_attention,
             pose_template: o.pose_template,
-            aux_poses: if o.pose_attention || o.pose_template {
+            aux_poses: if o.pose_attention || o.pose_template || o.final_pose {
                 vec![daml_core::AuxPose::Final]
             } else {
                 Vec::new()
@@ -404,6 +487,12 @@ pub fn config(o: &Problem) -> DamlConfig {
         },
         inner_lr: o.alpha,
         learn_inner_lr: o.learn_alpha,
+        aux_weight: if o.final_pose {
+            5.0
+        } else {
+            DamlConfig::default().aux_weight
+        },
+        aux_first_frame_only: o.final_pose,
         inner_steps: o.steps,
         adam: AdamConfig {
             lr: 2e-3,
@@ -428,7 +517,7 @@ pub fn held_out(o: &Problem, n: usize) -> Vec<HeldOut> {
     (0..n)
         .map(|_| {
             if o.placing {
-                let c = placing_colours(&mut rng);
+                let c = placing_colours(&mut rng, o);
                 let own = placing_task(&mut rng, o, &c);
                 let mirrored = placing_task(&mut rng, o, &[c[1], c[0], c[2]]);
                 return HeldOut { own, mirrored };
@@ -447,7 +536,7 @@ pub fn training_batch(rng: &mut ChaCha8Rng, o: &Problem, n: usize) -> MetaBatch 
         tasks: (0..n)
             .map(|_| {
                 if o.placing {
-                    let c = placing_colours(rng);
+                    let c = training_placing_colours(rng, o);
                     return placing_task(rng, o, &c);
                 }
                 let c = colours(rng, o);
