@@ -366,15 +366,16 @@ pub fn placing_colours(rng: &mut ChaCha8Rng, o: &Problem) -> [[f32; 3]; 3] {
     [PALETTE[a], PALETTE[b], PALETTE[c]]
 }
 
-/// A training task's colours in the placing analog: fresh ones, or one of the
-/// [`Problem::groups`] fixed triples (from their own seed) with a random target.
-fn training_placing_colours(rng: &mut ChaCha8Rng, o: &Problem) -> [[f32; 3]; 3] {
-    let Some(n) = o.groups else {
-        return placing_colours(rng, o);
-    };
-    let mut pool_rng = ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(7_000));
-    let pool: Vec<[[f32; 3]; 3]> = (0..n).map(|_| placing_colours(&mut pool_rng, o)).collect();
-    let mut c = pool[rng.random_range(0..n)];
+/// The [`Problem::groups`] fixed colour triples of the placing analog's training tasks,
+/// from their own seed.
+fn colour_groups(o: &Problem, n: usize) -> Vec<[[f32; 3]; 3]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(7_000));
+    (0..n).map(|_| placing_colours(&mut rng, o)).collect()
+}
+
+/// One of `groups` with a random one of its colours as the target (moved to `[0]`).
+fn group_colours(rng: &mut ChaCha8Rng, groups: &[[[f32; 3]; 3]]) -> [[f32; 3]; 3] {
+    let mut c = groups[rng.random_range(0..groups.len())];
     c.swap(0, rng.random_range(0..3));
     c
 }
@@ -532,11 +533,15 @@ pub fn held_out(o: &Problem, n: usize) -> Vec<HeldOut> {
 
 /// A meta-batch of `n` fresh training tasks.
 pub fn training_batch(rng: &mut ChaCha8Rng, o: &Problem, n: usize) -> MetaBatch {
+    let groups = o.groups.map(|g| colour_groups(o, g));
     MetaBatch {
         tasks: (0..n)
             .map(|_| {
                 if o.placing {
-                    let c = training_placing_colours(rng, o);
+                    let c = match &groups {
+                        Some(groups) => group_colours(rng, groups),
+                        None => placing_colours(rng, o),
+                    };
                     return placing_task(rng, o, &c);
                 }
                 let c = colours(rng, o);
