@@ -1,6 +1,7 @@
-//! The experiment configs kept in `docs/experiments/` still load: Table 1 preset copies
-//! (those with a `preset =` line) parse and plan, TrainConfig files parse with the same
-//! reader `paper_repro train --config` uses. A config that no longer loads would make the
+//! The experiment configs kept in `docs/experiments/` still load: Table 1 preset files
+//! (those with a `preset =` or an `extends =` line) parse and plan, through the reader
+//! `paper_repro table1 --config` uses (which resolves `extends`), TrainConfig files parse
+//! with the same reader `paper_repro train --config` uses. A config that no longer loads would make the
 //! README's history commands fail.
 
 use std::path::{Path, PathBuf};
@@ -33,8 +34,12 @@ fn every_kept_experiment_config_loads() {
     for path in files {
         let text = std::fs::read_to_string(&path).unwrap();
         let origin = path.display().to_string();
-        if text.lines().any(|l| l.trim_start().starts_with("preset =")) {
-            if let Err(e) = Table1Config::parse(&text, &origin) {
+        let preset_file = text.lines().any(|l| {
+            let l = l.trim_start();
+            l.starts_with("preset =") || l.starts_with("extends =")
+        });
+        if preset_file {
+            if let Err(e) = Table1Config::from_file(&path) {
                 panic!("{origin}: {e:#}");
             }
         } else if let Err(e) = daml_core::read_toml_config::<TrainConfig>(&path) {
