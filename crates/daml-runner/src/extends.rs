@@ -9,18 +9,15 @@ use std::path::{Path, PathBuf};
 use crate::{merge, read_text, Result, RunnerError};
 
 /// The key naming the file a preset file builds on.
-const EXTENDS: &str = "extends";
+pub(crate) const EXTENDS: &str = "extends";
 
-/// The TOML table of the preset file at `path` with its `extends` chain resolved and the
-/// `extends` key removed; `None` if the file extends nothing.
-pub(crate) fn resolved_table(path: &Path) -> Result<Option<toml::Table>> {
-    if !read_table(path)?.contains_key(EXTENDS) {
-        return Ok(None);
-    }
-    resolve(path, &mut Vec::new()).map(Some)
+/// `own`, the table of the preset file at `path`, with its `extends` chain resolved and the
+/// `extends` key removed.
+pub(crate) fn resolved_table(path: &Path, own: toml::Table) -> Result<toml::Table> {
+    resolve(path, own, &mut Vec::new())
 }
 
-fn resolve(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
+fn resolve(path: &Path, mut own: toml::Table, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
     let id = path.canonicalize().map_err(|source| RunnerError::Io {
         path: path.to_path_buf(),
         source,
@@ -38,7 +35,6 @@ fn resolve(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
         )));
     }
     chain.push(id);
-    let mut own = read_table(path)?;
     let Some(parent) = own.remove(EXTENDS) else {
         return Ok(own);
     };
@@ -50,17 +46,19 @@ fn resolve(path: &Path, chain: &mut Vec<PathBuf>) -> Result<toml::Table> {
         )));
     };
     let parent_path = path.parent().unwrap_or(Path::new(".")).join(parent);
-    let mut table = resolve(&parent_path, chain).map_err(|e| match e {
-        RunnerError::Io {
-            path: missing,
-            source,
-        } if missing == parent_path => RunnerError::Config(format!(
-            "{}: the file it extends, {}, cannot be read: {source}",
-            path.display(),
-            missing.display()
-        )),
-        other => other,
-    })?;
+    let mut table = read_table(&parent_path)
+        .and_then(|parent| resolve(&parent_path, parent, chain))
+        .map_err(|e| match e {
+            RunnerError::Io {
+                path: missing,
+                source,
+            } if missing == parent_path => RunnerError::Config(format!(
+                "{}: the file it extends, {}, cannot be read: {source}",
+                path.display(),
+                missing.display()
+            )),
+            other => other,
+        })?;
     merge(&mut table, &own);
     Ok(table)
 }
@@ -77,6 +75,10 @@ fn read_table(path: &Path) -> Result<toml::Table> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn resolve_file(path: &Path) -> Result<toml::Table> {
+        resolved_table(path, read_table(path)?)
+    }
 
     /// A fresh folder under the system's temporary one.
     fn folder(name: &str) -> PathBuf {
@@ -106,8 +108,7 @@ mod tests {
             "extends = \"mid.toml\"\nseed = 7\n",
         )
         .unwrap();
-        assert_eq!(resolved_table(&dir.join("base.toml")).unwrap(), None);
-        let t = resolved_table(&dir.join("sub/top.toml")).unwrap().unwrap();
+        let t = resolve_file(&dir.join("sub/top.toml")).unwrap();
         assert!(!t.contains_key(EXTENDS));
         assert_eq!(t["seed"].as_integer(), Some(7));
         assert_eq!(t["scenes"].as_array().map(Vec::len), Some(1));
@@ -120,15 +121,15 @@ mod tests {
         let dir = folder("errors");
         std::fs::write(dir.join("a.toml"), "extends = \"b.toml\"\n").unwrap();
         std::fs::write(dir.join("b.toml"), "extends = \"a.toml\"\n").unwrap();
-        let e = resolved_table(&dir.join("a.toml")).unwrap_err().to_string();
+        let e = resolve_file(&dir.join("a.toml")).unwrap_err().to_string();
         assert!(e.contains("cycle") && e.contains("b.toml"), "{e}");
 
         std::fs::write(dir.join("c.toml"), "extends = \"gone.toml\"\n").unwrap();
-        let e = resolved_table(&dir.join("c.toml")).unwrap_err().to_string();
+        let e = resolve_file(&dir.join("c.toml")).unwrap_err().to_string();
         assert!(e.contains("c.toml") && e.contains("gone.toml"), "{e}");
 
         std::fs::write(dir.join("d.toml"), "extends = 3\n").unwrap();
-        let e = resolved_table(&dir.join("d.toml")).unwrap_err().to_string();
+        let e = resolve_file(&dir.join("d.toml")).unwrap_err().to_string();
         assert!(e.contains("d.toml") && e.contains("string"), "{e}");
     }
 }

@@ -410,10 +410,13 @@ impl<E: Experiment> ExperimentConfig<E> {
     /// Reads a preset file, resolving its `extends` chain (see the crate docs).
     pub fn from_file(path: &Path) -> Result<Self> {
         let origin = path.display().to_string();
-        match extends::resolved_table(path)? {
-            Some(table) => Self::from_table(table, &origin),
+        let text = read_text(path)?;
+        match text.parse::<toml::Table>() {
+            Ok(own) if own.contains_key(extends::EXTENDS) => {
+                Self::from_table(extends::resolved_table(path, own)?, &origin)
+            }
             // Parsed from the text, so that errors point at the line.
-            None => Self::parse(&read_text(path)?, &origin),
+            _ => Self::parse(&text, &origin),
         }
     }
 
