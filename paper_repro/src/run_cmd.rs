@@ -74,6 +74,11 @@ pub struct TrainArgs {
     /// Meta-training iterations (default: the preset's).
     #[arg(long)]
     iterations: Option<u64>,
+    /// Start the policy from another run's checkpoint (its best.json or checkpoint.json; the
+    /// same learner and policy): the adaptation loss, step size and optimiser start fresh
+    /// (`TrainConfig::warm_start`).
+    #[arg(long)]
+    warm_start: Option<PathBuf>,
     /// Continue a run from its checkpoint (`--iterations N` to take it further). Without
     /// --config it continues with the settings the run wrote (OUT/config.json), whatever
     /// the preset, --learner and --loss say.
@@ -276,6 +281,9 @@ impl OnBackend for TrainArgs {
         }
         if let Some(n) = a.iterations {
             config.iterations = n;
+        }
+        if let Some(p) = &a.warm_start {
+            config.warm_start = Some(p.clone());
         }
         if config.daml.task_threads > 1 {
             one_matmul_thread_per_worker();

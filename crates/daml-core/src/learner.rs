@@ -133,6 +133,20 @@ pub trait MetaLearner {
     /// built with the same options; a state that does not fit is a clear error.
     fn load_state_json(&mut self, state: &serde_json::Value) -> Result<()>;
 
+    /// Starts the policy from the policy parameters in `state` (a [`MetaLearner::state_json`]
+    /// of a learner of the same kind, with the same policy), keeping everything else as built:
+    /// the adaptation loss's parameters, the step size, the optimiser and the step count
+    /// start fresh. This is a run's warm start (for example meta-training a learned loss on a
+    /// policy that behavioural-cloning adaptation trained). A state that does not fit is a
+    /// clear error and changes nothing. The default refuses: a learner opts in.
+    fn warm_start_policy_json(&mut self, state: &serde_json::Value) -> Result<()> {
+        let _ = state;
+        Err(CoreError::Unsupported(format!(
+            "learner '{}' cannot start its policy from another run's checkpoint (warm start)",
+            self.name()
+        )))
+    }
+
     /// The parameters to export (safetensors), under their names (`conv.0.weight`, ...).
     fn named_params(&self) -> Result<ParamValues>;
 }

@@ -1054,6 +1054,22 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
         Ok(self.load_state(&state)?)
     }
 
+    /// theta from the source state; psi, alpha, Adam and the step count stay as built. The
+    /// source must have this run's policy options (the same network, read the same way).
+    fn warm_start_policy_json(&mut self, state: &serde_json::Value) -> daml_core::Result<()> {
+        let source: DamlState = state_from_json(state, "warm-start DAML state")?;
+        if source.config.policy != self.config.policy {
+            return Err(CoreError::config(
+                "warm-start DAML state",
+                "it was saved by a DAML learner with other policy options than this run's \
+                 `daml.policy` table",
+            ));
+        }
+        let mut fresh = self.state();
+        fresh.theta = source.theta;
+        Ok(self.load_state(&fresh)?)
+    }
+
     /// theta under the policy's parameter names (`conv.0.weight`, `fc.0.weight`, ...) and
     /// psi prefixed `loss.`.
     fn named_params(&self) -> daml_core::Result<ParamValues> {

@@ -74,6 +74,18 @@ pub struct TrainConfig {
     pub seed: u64,
     /// How the dataset is read (cache in memory when it fits; hash verification).
     pub dataset: DatasetOptions,
+    /// Warm start (default none: a fresh initialisation): a checkpoint of an earlier run of
+    /// the same learner with the same policy (its `best.json` or `checkpoint.json`; a
+    /// relative path is read from the working directory). Its policy parameters start this
+    /// run; everything else (the adaptation loss's parameters, the inner step size, the
+    /// optimiser, the iteration count) starts fresh, as
+    /// `MetaLearner::warm_start_policy_json` describes. Only a new run reads it (a resumed
+    /// run continues from its own checkpoint), and the run's `config.json` records the
+    /// file's SHA-256. Left out of the serialised config when unset, so the cache keys of
+    /// runs made before it existed stay valid; a cache key holds the path, not the file's
+    /// content.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<PathBuf>,
 }
 
 impl Default for TrainConfig {
@@ -92,6 +104,7 @@ impl Default for TrainConfig {
             fit_policy_to_data: true,
             seed: 0,
             dataset: DatasetOptions::default(),
+            warm_start: None,
         }
     }
 }
@@ -483,6 +496,9 @@ struct RunInfo {
     config: TrainConfig,
     data_dir: PathBuf,
     data_manifest_sha256: String,
+    /// SHA-256 of the warm-start checkpoint ([`TrainConfig::warm_start`]) when the run began.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    warm_start_sha256: Option<String>,
 }
 
 /// The resolved config of the run in `run_dir` (its `config.json`: learner options fitted
@@ -494,6 +510,24 @@ pub fn read_run_config(run_dir: &Path) -> Result<TrainConfig> {
 
 fn file_sha256(path: &Path) -> Result<String> {
     Ok(daml_data::hash::sha256_file(path)?.0)
+}
+
+/// Starts `learner`'s policy from the checkpoint at `source` (see [`TrainConfig::warm_start`]).
+fn warm_start(learner: &mut dyn MetaLearner, name: &str, source: &Path) -> Result<()> {
+    let ckpt = read_checkpoint(source)?;
+    let refused = |reason: String| PipelineError::BadFile {
+        path: source.to_path_buf(),
+        reason,
+    };
+    if ckpt.config.learner != name {
+        return Err(refused(format!(
+            "warm start: the checkpoint is of learner '{}', this run's is '{name}'",
+            ckpt.config.learner
+        )));
+    }
+    learner
+        .warm_start_policy_json(&ckpt.learner)
+        .map_err(|e| refused(format!("warm start: {e}")))
 }
 
 /// The error of a non-finite `what` at `iteration`, naming the last good checkpoint.
@@ -930,10 +964,11 @@ pub fn train<B: PatchBackend>(
     // config, which a resumed run must match.
     let mut learner = build_learner(&config, shapes.as_ref(), learners, losses, device)?;
     config.set_learner_options(learner.options_json()?)?;
-    let info = RunInfo {
+    let mut info = RunInfo {
         config: config.clone(),
         data_dir: data_dir.to_path_buf(),
         data_manifest_sha256: file_sha256(&daml_data::Manifest::path(data_dir))?,
+        warm_start_sha256: None,
     };
     let ckpt_path = run_dir.join("checkpoint.json");
     let best_path = run_dir.join("best.json");
@@ -966,8 +1001,13 @@ pub fn train<B: PatchBackend>(
                 ),
             });
         }
+        info.warm_start_sha256 = old.warm_start_sha256;
         Some(ckpt)
     } else {
+        if let Some(source) = &config.warm_start {
+            warm_start(&mut *learner, &config.learner, source)?;
+            info.warm_start_sha256 = Some(file_sha256(source)?);
+        }
         None
     };
     write_json(&info_path, &info)?;

@@ -217,3 +217,76 @@ fn bad_settings_are_refused_before_training() {
     .unwrap_err();
     assert!(e.to_string().contains("missing"), "{e}");
 }
+
+/// The largest elementwise difference of two parameter sets.
+fn max_diff(a: &daml_core::ParamValues, b: &daml_core::ParamValues) -> f32 {
+    assert_eq!(a.specs, b.specs);
+    a.values
+        .iter()
+        .flatten()
+        .zip(b.values.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    // The source: another seed (so another initialisation) and the temporal loss.
+    let mut source_config = tiny(2);
+    source_config.seed = 5;
+    let source_dir = tmp.path().join("source");
+    run(&source_config, &data, &source_dir, false).unwrap();
+    let source_path = source_dir.join("checkpoint.json");
+    let source = daml_state(&read_checkpoint(&source_path).unwrap());
+
+    // One iteration with the linear loss (other loss parameters), warm and cold.
+    let mut cold = tiny(1);
+    cold.daml.loss.name = "linear".into();
+    let warm = TrainConfig {
+        warm_start: Some(source_path.clone()),
+        ..cold.clone()
+    };
+    run(&warm, &data, &tmp.path().join("warm"), false).unwrap();
+    run(&cold, &data, &tmp.path().join("cold"), false).unwrap();
+    let w = daml_state(&read_checkpoint(&tmp.path().join("warm/checkpoint.json")).unwrap());
+    let c = daml_state(&read_checkpoint(&tmp.path().join("cold/checkpoint.json")).unwrap());
+    // One Adam step moves an element by about the learning rate.
+    let step = 2.0 * cold.daml.adam.lr as f32;
+    assert!(max_diff(&w.theta, &source.theta) <= step, "theta not taken");
+    assert!(max_diff(&c.theta, &source.theta) > 10.0 * step);
+    assert!(max_diff(&w.psi, &c.psi) <= 2.0 * step, "psi not fresh");
+    assert_eq!((w.step, c.step), (1, 1), "the optimiser starts fresh");
+    // The run records what it started from.
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("warm/config.json")).unwrap())
+            .unwrap();
+    let sha = daml_data::hash::sha256_file(&source_path).unwrap().0;
+    assert_eq!(info["warm_start_sha256"], serde_json::json!(sha));
+    assert_eq!(
+        info["config"]["warm_start"],
+        serde_json::json!(source_path.to_str().unwrap())
+    );
+
+    // A source with another policy, or a missing one, is refused by name before training.
+    let mut other = warm.clone();
+    other.daml.policy.hidden = vec![16];
+    let e = run(&other, &data, &tmp.path().join("other"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("checkpoint.json") && e.contains("policy options"),
+        "{e}"
+    );
+    assert!(!tmp.path().join("other/config.json").exists());
+    let missing = TrainConfig {
+        warm_start: Some(tmp.path().join("nowhere.json")),
+        ..cold.clone()
+    };
+    let e = run(&missing, &data, &tmp.path().join("m"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nowhere.json"), "{e}");
+}
