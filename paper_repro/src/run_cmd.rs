@@ -7,11 +7,12 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
+use daml_core::WarmStartParts;
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
     builtin_learners, evaluate, export_safetensors, load_learner, read_checkpoint, read_run_config,
-    train, Condition, CpuBackend, EvalBackground, EvalConfig, TrainConfig,
+    train, Condition, CpuBackend, EvalBackground, EvalConfig, TrainConfig, WarmStartConfig,
 };
 use daml_runner::{Experiment, ExperimentConfig, RunOptions};
 use table1::Table1Config;
@@ -79,6 +80,9 @@ pub struct TrainArgs {
     /// (`TrainConfig::warm_start`).
     #[arg(long)]
     warm_start: Option<PathBuf>,
+    /// With --warm-start, also take the learned adaptation loss (the same loss options).
+    #[arg(long, requires = "warm_start")]
+    warm_start_loss: bool,
     /// Continue a run from its checkpoint (`--iterations N` to take it further). Without
     /// --config it continues with the settings the run wrote (OUT/config.json), whatever
     /// the preset, --learner and --loss say.
@@ -283,7 +287,14 @@ impl OnBackend for TrainArgs {
             config.iterations = n;
         }
         if let Some(p) = &a.warm_start {
-            config.warm_start = Some(p.clone());
+            config.warm_start = Some(WarmStartConfig {
+                from: p.clone(),
+                take: if a.warm_start_loss {
+                    WarmStartParts::PolicyAndLoss
+                } else {
+                    WarmStartParts::Policy
+                },
+            });
         }
         if config.daml.task_threads > 1 {
             one_matmul_thread_per_worker();

@@ -133,14 +133,14 @@ pub trait MetaLearner {
     /// built with the same options; a state that does not fit is a clear error.
     fn load_state_json(&mut self, state: &serde_json::Value) -> Result<()>;
 
-    /// Starts the policy from the policy parameters in `state` (a [`MetaLearner::state_json`]
-    /// of a learner of the same kind, with the same policy), keeping everything else as built:
-    /// the adaptation loss's parameters, the step size, the optimiser and the step count
-    /// start fresh. This is a run's warm start (for example meta-training a learned loss on a
-    /// policy that behavioural-cloning adaptation trained). A state that does not fit is a
-    /// clear error and changes nothing. The default refuses: a learner opts in.
-    fn warm_start_policy_json(&mut self, state: &serde_json::Value) -> Result<()> {
-        let _ = state;
+    /// Starts from the parameters in `state` (a [`MetaLearner::state_json`] of a learner of
+    /// the same kind, with the same policy) that `take` names, keeping everything else as
+    /// built: the optimiser and the step count always start fresh. This is a run's warm start
+    /// (for example meta-training a learned loss on a policy that behavioural-cloning
+    /// adaptation trained). A state that does not fit is a clear error and changes nothing.
+    /// The default refuses: a learner opts in.
+    fn warm_start_json(&mut self, state: &serde_json::Value, take: WarmStartParts) -> Result<()> {
+        let _ = (state, take);
         Err(CoreError::Unsupported(format!(
             "learner '{}' cannot start its policy from another run's checkpoint (warm start)",
             self.name()
@@ -149,6 +149,18 @@ pub trait MetaLearner {
 
     /// The parameters to export (safetensors), under their names (`conv.0.weight`, ...).
     fn named_params(&self) -> Result<ParamValues>;
+}
+
+/// What a warm start ([`MetaLearner::warm_start_json`]) takes from another run's state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmStartParts {
+    /// The policy's parameters only (default); the adaptation loss starts fresh.
+    #[default]
+    Policy,
+    /// The policy's and the learned adaptation loss's parameters (the other run must have
+    /// the same loss options). The inner step size stays as configured.
+    PolicyAndLoss,
 }
 
 /// A serialisable value as JSON for [`MetaLearner::state_json`], through its text, so that

@@ -37,6 +37,7 @@ pub use embodiment::{Embodiment, JointLimit, Pose, Twist};
 pub use error::{CoreError, Result};
 pub use learner::{
     state_from_json, state_to_json, Action, AdaptedPolicy, DataShapes, MetaLearner, MetaStepStats,
+    WarmStartParts,
 };
 pub use loss::{AdaptationLoss, LossInput};
 pub use params::{Init, ParamSet, ParamSpec, ParamValues};

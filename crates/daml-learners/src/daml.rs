@@ -7,7 +7,7 @@ use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor
 use daml_core::{
     state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, CoreError, DataShapes,
     HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations, ParamSet, ParamSpec,
-    ParamValues, Policy, Registry, RobotDemo, Targets,
+    ParamValues, Policy, Registry, RobotDemo, Targets, WarmStartParts,
 };
 use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -1054,9 +1054,14 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
         Ok(self.load_state(&state)?)
     }
 
-    /// theta from the source state; psi, alpha, Adam and the step count stay as built. The
-    /// source must have this run's policy options (the same network, read the same way).
-    fn warm_start_policy_json(&mut self, state: &serde_json::Value) -> daml_core::Result<()> {
+    /// theta (and psi with [`WarmStartParts::PolicyAndLoss`]) from the source state; alpha,
+    /// Adam and the step count stay as built. The source must have this run's policy options
+    /// (the same network, read the same way), and its loss options when psi is taken.
+    fn warm_start_json(
+        &mut self,
+        state: &serde_json::Value,
+        take: WarmStartParts,
+    ) -> daml_core::Result<()> {
         let source: DamlState = state_from_json(state, "warm-start DAML state")?;
         if source.config.policy != self.config.policy {
             return Err(CoreError::config(
@@ -1067,6 +1072,16 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
         }
         let mut fresh = self.state();
         fresh.theta = source.theta;
+        if take == WarmStartParts::PolicyAndLoss {
+            if source.config.loss != self.config.loss {
+                return Err(CoreError::config(
+                    "warm-start DAML state",
+                    "it was saved by a DAML learner with other adaptation-loss options than this \
+                     run's `daml.loss` table",
+                ));
+            }
+            fresh.psi = source.psi;
+        }
         Ok(self.load_state(&fresh)?)
     }
 

@@ -38,7 +38,7 @@ pub use eval::{
 pub use train::{
     build_learner, dataset_shapes, export_safetensors, load_learner, read_checkpoint, read_metrics,
     read_run_config, train, BestModel, Checkpoint, Identification, MetricRecord, ModelSelection,
-    RolloutScore, RolloutValidation, TrainConfig, TrainReport,
+    RolloutScore, RolloutValidation, TrainConfig, TrainReport, WarmStartConfig,
 };
 
 /// The learner registry's types, re-exported: [`train`] and [`evaluate`] take a

@@ -19,7 +19,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use daml_core::{DataShapes, MetaBatch, MetaLearner, MetaStepStats, Registry, TaskDemos};
+use daml_core::{
+    DataShapes, MetaBatch, MetaLearner, MetaStepStats, Registry, TaskDemos, WarmStartParts,
+};
 use daml_data::{
     Dataset, DatasetOptions, MetaBatchSampler, SamplerConfig, Split, StateNormalization,
 };
@@ -74,18 +76,29 @@ pub struct TrainConfig {
     pub seed: u64,
     /// How the dataset is read (cache in memory when it fits; hash verification).
     pub dataset: DatasetOptions,
-    /// Warm start (default none: a fresh initialisation): a checkpoint of an earlier run of
-    /// the same learner with the same policy (its `best.json` or `checkpoint.json`; a
-    /// relative path is read from the working directory). Its policy parameters start this
-    /// run; everything else (the adaptation loss's parameters, the inner step size, the
-    /// optimiser, the iteration count) starts fresh, as
-    /// `MetaLearner::warm_start_policy_json` describes. Only a new run reads it (a resumed
-    /// run continues from its own checkpoint), and the run's `config.json` records the
-    /// file's SHA-256. Left out of the serialised config when unset, so the cache keys of
-    /// runs made before it existed stay valid; a cache key holds the path, not the file's
-    /// content.
+    /// Warm start (default none: a fresh initialisation; see [`WarmStartConfig`]). Left out
+    /// of the serialised config when unset, so the cache keys of runs made before it existed
+    /// stay valid.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub warm_start: Option<PathBuf>,
+    pub warm_start: Option<WarmStartConfig>,
+}
+
+/// A run that starts from parameters of an earlier run (`warm_start = { from = "...",
+/// take = "policy" }`), as `MetaLearner::warm_start_json` describes: the parts `take` names
+/// come from the checkpoint; everything else (the inner step size, the optimiser, the
+/// iteration count, and the adaptation loss unless taken) starts fresh. Only a new run reads
+/// it (a resumed run continues from its own checkpoint), and the run's `config.json` records
+/// the file's SHA-256. A cache key holds the path, not the file's content.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WarmStartConfig {
+    /// A checkpoint of an earlier run of the same learner with the same policy (its
+    /// `best.json` or `checkpoint.json`; a relative path is read from the working directory).
+    pub from: PathBuf,
+    /// What it takes (default `policy`; `policy_and_loss` also takes the learned adaptation
+    /// loss, which then must have the same options).
+    #[serde(default)]
+    pub take: WarmStartParts,
 }
 
 impl Default for TrainConfig {
@@ -513,10 +526,10 @@ fn file_sha256(path: &Path) -> Result<String> {
 }
 
 /// Starts `learner`'s policy from the checkpoint at `source` (see [`TrainConfig::warm_start`]).
-fn warm_start(learner: &mut dyn MetaLearner, name: &str, source: &Path) -> Result<()> {
-    let ckpt = read_checkpoint(source)?;
+fn warm_start(learner: &mut dyn MetaLearner, name: &str, warm: &WarmStartConfig) -> Result<()> {
+    let ckpt = read_checkpoint(&warm.from)?;
     let refused = |reason: String| PipelineError::BadFile {
-        path: source.to_path_buf(),
+        path: warm.from.clone(),
         reason,
     };
     if ckpt.config.learner != name {
@@ -526,7 +539,7 @@ fn warm_start(learner: &mut dyn MetaLearner, name: &str, source: &Path) -> Resul
         )));
     }
     learner
-        .warm_start_policy_json(&ckpt.learner)
+        .warm_start_json(&ckpt.learner, warm.take)
         .map_err(|e| refused(format!("warm start: {e}")))
 }
 
@@ -1004,9 +1017,9 @@ pub fn train<B: PatchBackend>(
         info.warm_start_sha256 = old.warm_start_sha256;
         Some(ckpt)
     } else {
-        if let Some(source) = &config.warm_start {
-            warm_start(&mut *learner, &config.learner, source)?;
-            info.warm_start_sha256 = Some(file_sha256(source)?);
+        if let Some(warm) = &config.warm_start {
+            warm_start(&mut *learner, &config.learner, warm)?;
+            info.warm_start_sha256 = Some(file_sha256(&warm.from)?);
         }
         None
     };

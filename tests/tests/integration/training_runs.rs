@@ -4,12 +4,13 @@
 
 use std::path::Path;
 
+use daml_core::WarmStartParts;
 use daml_data::{generate, GenerateConfig, RandomSource, RandomSourceConfig};
 use daml_nn::ConvLayerConfig;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{
     read_checkpoint, read_metrics, train, Checkpoint, PipelineError, Result, TrainConfig,
-    TrainReport,
+    TrainReport, WarmStartConfig,
 };
 
 type B = daml_pipeline::CpuBackend;
@@ -246,7 +247,10 @@ fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
     let mut cold = tiny(1);
     cold.daml.loss.name = "linear".into();
     let warm = TrainConfig {
-        warm_start: Some(source_path.clone()),
+        warm_start: Some(WarmStartConfig {
+            from: source_path.clone(),
+            take: WarmStartParts::Policy,
+        }),
         ..cold.clone()
     };
     run(&warm, &data, &tmp.path().join("warm"), false).unwrap();
@@ -266,9 +270,31 @@ fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
     let sha = daml_data::hash::sha256_file(&source_path).unwrap().0;
     assert_eq!(info["warm_start_sha256"], serde_json::json!(sha));
     assert_eq!(
-        info["config"]["warm_start"],
+        info["config"]["warm_start"]["from"],
         serde_json::json!(source_path.to_str().unwrap())
     );
+
+    // Taking the loss too: the source's psi, with the same loss options only.
+    let with_loss = |loss: &str| {
+        let mut c = warm.clone();
+        c.daml.loss.name = loss.into();
+        c.warm_start.as_mut().unwrap().take = WarmStartParts::PolicyAndLoss;
+        c
+    };
+    run(
+        &with_loss("temporal"),
+        &data,
+        &tmp.path().join("both"),
+        false,
+    )
+    .unwrap();
+    let b = daml_state(&read_checkpoint(&tmp.path().join("both/checkpoint.json")).unwrap());
+    assert!(max_diff(&b.theta, &source.theta) <= step);
+    assert!(max_diff(&b.psi, &source.psi) <= step, "psi not taken");
+    let e = run(&with_loss("linear"), &data, &tmp.path().join("l"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("adaptation-loss options"), "{e}");
 
     // A source with another policy, or a missing one, is refused by name before training.
     let mut other = warm.clone();
@@ -282,7 +308,10 @@ fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
     );
     assert!(!tmp.path().join("other/config.json").exists());
     let missing = TrainConfig {
-        warm_start: Some(tmp.path().join("nowhere.json")),
+        warm_start: Some(WarmStartConfig {
+            from: tmp.path().join("nowhere.json"),
+            take: WarmStartParts::Policy,
+        }),
         ..cold.clone()
     };
     let e = run(&missing, &data, &tmp.path().join("m"), false)

@@ -6,9 +6,10 @@
 //!   than the unadapted one, by a clear margin (closed-loop `act` on the robot demo's steps);
 //! - a checkpoint through JSON text resumes bit for bit, and a state of another learner or
 //!   with other options is refused with a clear error;
-//! - a warm start takes the policy of a trained learner of its kind (the unadapted actions
-//!   agree) and keeps its own options, or is refused by name and changes nothing; another
-//!   learner's state is always refused;
+//! - a warm start takes the policy (the unadapted actions agree), or the policy and the
+//!   adaptation (the adapted actions agree too), of a trained learner of its kind and keeps
+//!   its own options, or is refused by name and changes nothing; another learner's state is
+//!   always refused;
 //! - export names are unique and fit their values;
 //! - a non-finite step is refused and changes nothing;
 //! - unknown options are refused, naming the option and the learner;
@@ -21,7 +22,7 @@
 use crate::support;
 
 use burn_ndarray::NdArray;
-use daml_core::{CoreError, DataShapes, MetaBatch, MetaLearner};
+use daml_core::{CoreError, DataShapes, MetaBatch, MetaLearner, WarmStartParts};
 use daml_learners::{builtin_learners, LearnerSpec};
 use daml_losses::builtin_losses;
 use rand::SeedableRng;
@@ -223,12 +224,18 @@ fn every_learner_resumes_bit_for_bit() {
 }
 
 #[test]
-fn every_learner_warm_starts_its_policy_or_refuses_by_name() {
+fn every_learner_warm_starts_or_refuses_by_name() {
     let mut rng = ChaCha8Rng::seed_from_u64(13);
     let batches: Vec<_> = (0..2).map(|_| batch(&mut rng, 2)).collect();
-    let robot = &batches[0].tasks[0].robot;
+    let (human, robot) = (&batches[0].tasks[0].human, &batches[0].tasks[0].robot);
     let unadapted_action = |l: &dyn MetaLearner| {
         l.unadapted()
+            .unwrap()
+            .act(robot.frames.frame(0), None, robot.states.row(0))
+            .unwrap()
+    };
+    let adapted_action = |l: &dyn MetaLearner| {
+        l.adapt(human)
             .unwrap()
             .act(robot.frames.frame(0), None, robot.states.row(0))
             .unwrap()
@@ -239,52 +246,61 @@ fn every_learner_warm_starts_its_policy_or_refuses_by_name() {
         for b in &batches {
             source.meta_train_step(b).unwrap();
         }
-        // Another optimiser setting: only the policy has to match.
+        // Another optimiser setting: only the policy (and the loss) have to match.
         let mut target_options = options.clone();
         target_options["adam"] = serde_json::json!({"lr": 1e-4});
-        let mut target = build(&name, &target_options, Some(&shapes())).unwrap();
-        assert_ne!(
-            unadapted_action(&*target),
-            unadapted_action(&*source),
-            "{name}: training did not change the policy"
-        );
-        let before = target.state_json().unwrap();
-        match target.warm_start_policy_json(&source.state_json().unwrap()) {
-            Ok(()) => {
-                assert_eq!(
-                    unadapted_action(&*target),
-                    unadapted_action(&*source),
-                    "{name}: the policy was not taken"
-                );
-                assert_eq!(
-                    target.options_json().unwrap(),
-                    build(&name, &target_options, Some(&shapes()))
-                        .unwrap()
-                        .options_json()
-                        .unwrap(),
-                    "{name}: a warm start changed the options"
-                );
-                let stats = target.meta_train_step(&batches[0]).unwrap();
-                assert!(stats.meta_loss.is_finite(), "{name}");
+        for take in [WarmStartParts::Policy, WarmStartParts::PolicyAndLoss] {
+            let mut target = build(&name, &target_options, Some(&shapes())).unwrap();
+            assert_ne!(
+                unadapted_action(&*target),
+                unadapted_action(&*source),
+                "{name}: training did not change the policy"
+            );
+            let before = target.state_json().unwrap();
+            match target.warm_start_json(&source.state_json().unwrap(), take) {
+                Ok(()) => {
+                    assert_eq!(
+                        unadapted_action(&*target),
+                        unadapted_action(&*source),
+                        "{name} {take:?}: the policy was not taken"
+                    );
+                    if take == WarmStartParts::PolicyAndLoss {
+                        assert_eq!(
+                            adapted_action(&*target),
+                            adapted_action(&*source),
+                            "{name}: the adaptation was not taken"
+                        );
+                    }
+                    assert_eq!(
+                        target.options_json().unwrap(),
+                        build(&name, &target_options, Some(&shapes()))
+                            .unwrap()
+                            .options_json()
+                            .unwrap(),
+                        "{name}: a warm start changed the options"
+                    );
+                    let stats = target.meta_train_step(&batches[0]).unwrap();
+                    assert!(stats.meta_loss.is_finite(), "{name}");
+                }
+                Err(CoreError::Unsupported(m)) => {
+                    assert!(m.contains(&name), "{name}: {m}");
+                    assert_eq!(target.state_json().unwrap(), before, "{name}");
+                }
+                Err(e) => panic!("{name} {take:?}: warm start from its own kind failed: {e}"),
             }
-            Err(CoreError::Unsupported(m)) => {
-                assert!(m.contains(&name), "{name}: {m}");
+            // Another learner's state is refused and changes nothing.
+            for theirs in names().into_iter().filter(|n| *n != name) {
+                let state = build(&theirs, &tiny_options(&theirs), Some(&shapes()))
+                    .unwrap()
+                    .state_json()
+                    .unwrap();
+                let before = target.state_json().unwrap();
+                assert!(
+                    target.warm_start_json(&state, take).is_err(),
+                    "{name} took {theirs}'s parameters"
+                );
                 assert_eq!(target.state_json().unwrap(), before, "{name}");
             }
-            Err(e) => panic!("{name}: warm start from its own kind failed: {e}"),
-        }
-        // Another learner's state is refused and changes nothing.
-        for theirs in names().into_iter().filter(|n| *n != name) {
-            let state = build(&theirs, &tiny_options(&theirs), Some(&shapes()))
-                .unwrap()
-                .state_json()
-                .unwrap();
-            let before = target.state_json().unwrap();
-            assert!(
-                target.warm_start_policy_json(&state).is_err(),
-                "{name} took {theirs}'s policy"
-            );
-            assert_eq!(target.state_json().unwrap(), before, "{name}");
         }
     }
 }
