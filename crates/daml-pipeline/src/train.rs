@@ -84,13 +84,13 @@ pub struct TrainConfig {
 }
 
 /// A run that starts from parameters of an earlier run (`warm_start = { from = "...",
-/// take = "policy" }`), as `MetaLearner::warm_start_json` describes: the parts `take` names
-/// come from the checkpoint; everything else (the inner step size, the optimiser, the
-/// iteration count, and the adaptation loss unless taken) starts fresh. Only a new run reads
-/// it (a resumed run continues from its own checkpoint), and the run's `config.json` records
-/// the file's SHA-256. A cache key holds the path, not the file's content.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// take = "policy" }`, or only the path: `warm_start = "..."` takes the policy), as
+/// `MetaLearner::warm_start_json` describes: the parts `take` names come from the
+/// checkpoint; everything else (the inner step size, the optimiser, the iteration count, and
+/// the adaptation loss unless taken) starts fresh. Only a new run reads it (a resumed run
+/// continues from its own checkpoint), and the run's `config.json` records the file's
+/// SHA-256. A cache key holds the path, not the file's content.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WarmStartConfig {
     /// A checkpoint of an earlier run of the same learner with the same policy (its
     /// `best.json` or `checkpoint.json`; a relative path is read from the working directory).
@@ -99,6 +99,48 @@ pub struct WarmStartConfig {
     /// loss, which then must have the same options).
     #[serde(default)]
     pub take: WarmStartParts,
+}
+
+/// The table form of [`WarmStartConfig`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WarmStartTable {
+    from: PathBuf,
+    #[serde(default)]
+    take: WarmStartParts,
+}
+
+impl<'de> Deserialize<'de> for WarmStartConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = WarmStartConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a checkpoint path or a table { from = PATH, take = PARTS }")
+            }
+            fn visit_str<E: serde::de::Error>(
+                self,
+                path: &str,
+            ) -> std::result::Result<Self::Value, E> {
+                Ok(WarmStartConfig {
+                    from: path.into(),
+                    take: WarmStartParts::Policy,
+                })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> std::result::Result<Self::Value, A::Error> {
+                let t =
+                    WarmStartTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(WarmStartConfig {
+                    from: t.from,
+                    take: t.take,
+                })
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 impl Default for TrainConfig {
@@ -1228,6 +1270,42 @@ pub fn train<B: PatchBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_warm_start_is_a_path_or_a_table() {
+        let read = |text: &str| daml_core::parse_toml_config::<TrainConfig>(text, "t.toml");
+        let path = read("warm_start = \"a/best.json\"").unwrap().warm_start;
+        assert_eq!(
+            path,
+            Some(WarmStartConfig {
+                from: "a/best.json".into(),
+                take: WarmStartParts::Policy,
+            })
+        );
+        let table = read("warm_start = { from = \"b.json\", take = \"policy_and_loss\" }")
+            .unwrap()
+            .warm_start
+            .unwrap();
+        assert_eq!(table.take, WarmStartParts::PolicyAndLoss);
+        // The table form round-trips through JSON (a run's config.json).
+        let json = serde_json::to_value(&table).unwrap();
+        assert_eq!(
+            serde_json::from_value::<WarmStartConfig>(json).unwrap(),
+            table
+        );
+        for (bad, says) in [
+            (
+                "warm_start = { from = \"b.json\", parts = \"policy\" }",
+                "parts",
+            ),
+            ("warm_start = { take = \"policy\" }", "from"),
+            ("warm_start = { from = \"b.json\", take = \"all\" }", "all"),
+            ("warm_start = 3", "checkpoint path"),
+        ] {
+            let e = read(bad).unwrap_err().to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn identification_selects_first_and_the_loss_breaks_ties() {
