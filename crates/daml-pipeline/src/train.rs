@@ -12,6 +12,8 @@
 //! * **Non-finite losses**: a meta-gradient whose losses or gradient norm are NaN or infinite
 //!   is never applied; the run stops with [`PipelineError::NonFinite`] and the files on disk
 //!   are the last good checkpoint.
+//! * **Warm start**: a new run can take the policy, or the policy and the learned loss, from
+//!   another run's checkpoint ([`WarmStartConfig`]); everything else starts fresh.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -97,7 +99,6 @@ pub struct WarmStartConfig {
     pub from: PathBuf,
     /// What it takes (default `policy`; `policy_and_loss` also takes the learned adaptation
     /// loss, which then must have the same options).
-    #[serde(default)]
     pub take: WarmStartParts,
 }
 
@@ -567,7 +568,8 @@ fn file_sha256(path: &Path) -> Result<String> {
     Ok(daml_data::hash::sha256_file(path)?.0)
 }
 
-/// Starts `learner`'s policy from the checkpoint at `source` (see [`TrainConfig::warm_start`]).
+/// Starts `learner` from the parts of the checkpoint that `warm` names (see
+/// [`TrainConfig::warm_start`]); `name` is the run's learner, which the checkpoint's must be.
 fn warm_start(learner: &mut dyn MetaLearner, name: &str, warm: &WarmStartConfig) -> Result<()> {
     let ckpt = read_checkpoint(&warm.from)?;
     let refused = |reason: String| PipelineError::BadFile {
