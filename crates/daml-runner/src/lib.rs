@@ -98,6 +98,12 @@ pub trait Experiment: std::fmt::Debug + Clone + PartialEq + 'static {
     }
     /// The first line of the markdown table (what is measured, under which preset and seed).
     fn caption(preset: &str, seed: u64) -> String;
+    /// The domain of the conditioning demo that the caption describes (default
+    /// `human-same-view`, Table 1's). A cell evaluated on another one (a config's
+    /// `eval.domain`) is named under the table, so its caption does not mislead.
+    fn caption_domain() -> DataDomain {
+        DataDomain::HumanSameView
+    }
 }
 
 /// Dataset settings of a scene.
@@ -1194,6 +1200,47 @@ mod tests {
         assert!(md.contains("not run (paper 33.3%)"), "{md}");
         assert!(md.contains("not run (paper: n/a)"), "{md}");
         assert_eq!(md.lines().filter(|l| l.starts_with("| ")).count(), 3);
+        assert!(!md.contains("Conditioning demo"), "{md}");
+    }
+
+    #[test]
+    fn markdown_names_a_conditioning_demo_other_than_the_captions() {
+        let evaluated = |domain| {
+            let mut cell = measured(counts(4, 2, 1), BTreeMap::new());
+            cell.eval = Some(daml_pipeline::EvalSummary {
+                scene: "pushing".into(),
+                robot: "pr2".into(),
+                run_dir: "r".into(),
+                checkpoint: "best".into(),
+                iteration: 1,
+                config: daml_pipeline::EvalConfig {
+                    domain,
+                    ..Default::default()
+                },
+                tasks: 2,
+                counts: counts(4, 2, 1),
+                success_rate: 0.5,
+                controls: BTreeMap::new(),
+            });
+            let t = Table::<Toy> {
+                preset: "x".into(),
+                seed: 0,
+                scenes: vec!["pushing".into()],
+                columns: Vec::new(),
+                rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
+                cells: vec![cell],
+                experiment: PhantomData,
+            };
+            t.markdown()
+        };
+        assert!(!evaluated(DataDomain::HumanSameView).contains("Conditioning demo"));
+        let md = evaluated(DataDomain::Robot);
+        assert!(
+            md.contains(
+                "Conditioning demo other than the caption's (human-same-view): pushing / DAML, temporal loss: robot\n"
+            ),
+            "{md}"
+        );
     }
 
     #[test]

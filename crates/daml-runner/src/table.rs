@@ -143,6 +143,29 @@ impl<E: Experiment> Table<E> {
             }
             s.push('\n');
         }
+        let other_domain: Vec<String> = self
+            .cells
+            .iter()
+            .filter_map(|c| {
+                let domain = c.eval.as_ref()?.config.domain;
+                (domain != E::caption_domain()).then(|| {
+                    format!(
+                        "{} / {}: {}",
+                        self.column_label(c.column_key()),
+                        c.label,
+                        domain.as_str()
+                    )
+                })
+            })
+            .collect();
+        if !other_domain.is_empty() {
+            s.push_str(&format!(
+                "\nConditioning demo other than the caption's ({}): ",
+                E::caption_domain().as_str()
+            ));
+            s.push_str(&other_domain.join("; "));
+            s.push('\n');
+        }
         let failures: Vec<String> = self
             .cells
             .iter()

@@ -49,7 +49,7 @@
 //!   `shuffled` (the mirrored task's other-room demo, on the column's background) and
 //!   `oracle` (a robot demo), from the same placements. The paper has none of them.
 
-use daml_runner::{Experiment, ExperimentConfig, Table};
+use daml_runner::{DataDomain, Experiment, ExperimentConfig, Table};
 
 pub use daml_runner::{
     ensure_dataset, run, run_on, run_with, run_with_losses, CellPlan, CellResult, ColumnConfig,
@@ -119,6 +119,10 @@ impl Experiment for Table2Experiment {
             "Table 2 (preset `{preset}`, seed {seed}): one-shot success rate of pushing on held-out objects, human demo filmed in another room (other camera, backgrounds, lighting) by a novel demonstrator, on a seen and on two novel backgrounds; one model, three evaluations; measured (paper, out of {PAPER_TRIALS} trials)"
         )
     }
+
+    fn caption_domain() -> DataDomain {
+        DataDomain::HumanOtherRoom
+    }
 }
 
 /// A Table 2 preset.
@@ -130,7 +134,6 @@ pub type Table2 = Table<Table2Experiment>;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use daml_data::Domain as DataDomain;
     use daml_pipeline::EvalBackground;
     use daml_sim::TrainingTasks;
     use std::collections::BTreeSet;

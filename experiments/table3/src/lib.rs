@@ -59,7 +59,7 @@
 //!   other tables), because a row's loss options would also reach the linear row through the
 //!   shared `[train.daml.loss]` table.
 
-use daml_runner::{Experiment, ExperimentConfig, Table};
+use daml_runner::{DataDomain, Experiment, ExperimentConfig, Table};
 
 pub use daml_runner::{
     ensure_dataset, run, run_on, run_with, run_with_losses, CellPlan, CellResult, DataConfig,
@@ -118,6 +118,10 @@ impl Experiment for Table3Experiment {
             "Table 3 (preset `{preset}`, seed {seed}): one-shot success rate of simulated 7-DoF pushing (sim-push) on held-out meshes and textures, conditioned on one robot demo as a video (no domain shift; the bc row also reads its actions); measured (paper, of {PAPER_TRIALS} trials)"
         )
     }
+
+    fn caption_domain() -> DataDomain {
+        DataDomain::Robot
+    }
 }
 
 /// A Table 3 preset.
@@ -129,7 +133,7 @@ pub type Table3 = Table<Table3Experiment>;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use daml_data::{Domain as DataDomain, InnerDemo};
+    use daml_data::InnerDemo;
     use daml_nn::PolicyConfig;
 
     #[test]
