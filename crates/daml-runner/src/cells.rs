@@ -17,7 +17,7 @@ use daml_core::Registry;
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
-use daml_pipeline::{evaluate, train, Condition, LearnerConstructor};
+use daml_pipeline::{evaluate, train, Condition, LearnerConstructor, WarmStartConfig};
 
 use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError};
 
@@ -143,8 +143,13 @@ fn run_and_evaluate<B: PatchBackend>(
     let clock = Instant::now();
     let run_rel = format!("runs/{name}");
     let run_dir = out.join(&run_rel);
+    let warm_start = train_stages(run, ctx, progress, &prefix)?;
+    let mut row_train = plan.train.clone();
+    if warm_start.is_some() {
+        row_train.warm_start = warm_start;
+    }
     let report = train(
-        &plan.train,
+        &row_train,
         &run.data_dir,
         &run_dir,
         TrainOptions {
@@ -190,6 +195,73 @@ fn run_and_evaluate<B: PatchBackend>(
         )?);
     }
     Ok(results)
+}
+
+/// Trains the stages of the run's row one after another (`RowConfig::stages`), each from
+/// the one before; returns the warm start of the row's own run (`None` without stages).
+fn train_stages<B: PatchBackend>(
+    run: &PendingRun<'_>,
+    ctx: &CellContext<'_, B>,
+    progress: bool,
+    prefix: &str,
+) -> Result<Option<WarmStartConfig>> {
+    let Some(first) = run.cells.first() else {
+        return Ok(None);
+    };
+    let mut from: Option<WarmStartConfig> = None;
+    for stage in &first.plan.stages {
+        let name = format!("{}__{}", run.name, stage.key);
+        let dir = ctx.out.join("runs").join(&name);
+        let mut config = stage.train.clone();
+        if from.is_some() {
+            config.warm_start = from.take();
+        }
+        eprintln!(
+            "{prefix}stage {} ({} iterations{}) in {}",
+            stage.key,
+            config.iterations,
+            config
+                .warm_start
+                .as_ref()
+                .map_or_else(String::new, |w| format!(", from {}", w.from.display())),
+            dir.display()
+        );
+        let report = train(
+            &config,
+            &run.data_dir,
+            &dir,
+            TrainOptions {
+                resume: true,
+                progress,
+            },
+            ctx.learners,
+            ctx.losses,
+            &B::Device::default(),
+        )
+        .map_err(|source| RunnerError::Pipeline {
+            context: format!("meta-training stage {} in {}", stage.key, dir.display()),
+            source: Box::new(source),
+        })?;
+        eprintln!(
+            "{prefix}stage {} trained {} iterations{}",
+            stage.key,
+            report.iterations,
+            report.best.map_or_else(String::new, |b| format!(
+                ", selected iteration {}",
+                b.iteration
+            ))
+        );
+        let best = dir.join("best.json");
+        from = Some(WarmStartConfig {
+            from: if best.exists() {
+                best
+            } else {
+                dir.join("checkpoint.json")
+            },
+            take: stage.passes,
+        });
+    }
+    Ok(from)
 }
 
 /// Evaluates one cell of a trained run (`run`: its name, folder, and folder relative to the

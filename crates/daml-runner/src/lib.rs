@@ -49,7 +49,7 @@ use std::collections::BTreeMap;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
-use daml_core::Registry;
+use daml_core::{Registry, WarmStartParts};
 use daml_data::{generate, GenerateConfig, TaskLimits};
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
@@ -193,6 +193,49 @@ pub struct RowConfig {
     /// so the fingerprints of cells made before the option existed stay valid.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub policy_from_daml: bool,
+    /// A curriculum (`[[rows.stages]]`, default none): training runs made, in order, before
+    /// the row's own, each warm-starting from the model the one before selected, and the
+    /// row's run from the last one's (see [`StageConfig`]). Left out of the serialised row
+    /// when empty, so the fingerprints of cells made before stages existed stay valid.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StageConfig>,
+}
+
+/// A stage of a row's curriculum: a training run in `OUT/runs/<scene>__<row>__<key>` with
+/// the cell's train settings and the stage's overrides, made before the row's own run. A
+/// stage after the first warm-starts from the one before (`TrainConfig::warm_start`), and
+/// the row's run from the last stage, each taking what the stage before `passes` from its
+/// selected model (`best.json`; `checkpoint.json` for a run without validation). A
+/// `warm_start` in the cell's train settings is the first stage's. Stages are trained, not
+/// evaluated; a finished stage is reused and a killed one resumes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageConfig {
+    /// Short key (a plain name, unique in the row): the end of the stage's run folder.
+    pub key: String,
+    /// The stage's adaptation loss (default: the row's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<String>,
+    /// Overrides of the cell's train settings, deep-merged over them (default none), e.g.
+    /// `{ iterations = 1000, sampler = { inner = "robot" } }`.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub train: toml::Table,
+    /// What the next run takes from this stage's selected model (default `policy`;
+    /// `policy_and_loss` also passes the learned loss, which the next run must share).
+    #[serde(default, skip_serializing_if = "daml_core::is_default")]
+    pub passes: WarmStartParts,
+}
+
+/// A stage of a cell's plan: its resolved train settings (without the warm start from the
+/// stage before, which the runner sets, since it names a folder under the output folder).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StagePlan {
+    /// The stage's key.
+    pub key: String,
+    /// Its train settings.
+    pub train: TrainConfig,
+    /// What the next run takes from it.
+    pub passes: WarmStartParts,
 }
 
 /// Per-scene overrides, deep-merged into the base tables.
@@ -279,6 +322,9 @@ pub struct CellPlan {
     pub train: TrainConfig,
     /// Evaluation.
     pub eval: EvalConfig,
+    /// The row's curriculum, resolved ([`RowConfig::stages`]; empty without one).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StagePlan>,
 }
 
 impl CellPlan {
@@ -466,8 +512,15 @@ impl<E: Experiment> ExperimentConfig<E> {
         Ok(self)
     }
 
-    /// Replaces the DAML rows by one DAML row with adaptation loss `loss`.
+    /// Replaces the DAML rows by one DAML row with adaptation loss `loss`. It keeps the
+    /// first DAML row's stages: those without a loss of their own then use `loss` too.
     pub fn with_loss(mut self, loss: &str) -> Self {
+        let stages = self
+            .rows
+            .iter()
+            .find(|r| r.learner == "daml")
+            .map(|r| r.stages.clone())
+            .unwrap_or_default();
         self.rows.retain(|r| r.learner != "daml");
         self.rows.push(RowConfig {
             key: format!("daml-{loss}"),
@@ -475,6 +528,7 @@ impl<E: Experiment> ExperimentConfig<E> {
             learner: "daml".into(),
             loss: Some(loss.into()),
             policy_from_daml: false,
+            stages,
         });
         self
     }
@@ -588,17 +642,13 @@ impl<E: Experiment> ExperimentConfig<E> {
                     toml::Table::new()
                 };
                 let cell = format!("{origin}: scene {scene}, row {}", row.key);
-                let mut train: TrainConfig =
-                    resolve(&[&shared, &self.train, &o.train, &row_t], "train", &cell)?;
-                // Only the row's own learner reads its entry: the others' are left out, so a
-                // DAML cell's config (and its cache fingerprint) does not change when a
-                // preset configures the baselines.
-                train.learner_options.retain(|name, _| *name == row.learner);
-                if implemented {
-                    train.validate().map_err(|source| RunnerError::Pipeline {
-                        context: cell,
-                        source: Box::new(source),
-                    })?;
+                let base: [&toml::Table; 4] = [&shared, &self.train, &o.train, &row_t];
+                let mut train = cell_train(&base, &[], row, implemented, &cell)?;
+                let stages = stage_plans(&base, row, implemented, &cell)?;
+                if !stages.is_empty() {
+                    // The runner sets it: the row's run starts from its last stage (a
+                    // `warm_start` of the cell's settings is the first stage's).
+                    train.warm_start = None;
                 }
                 plans.push(CellPlan {
                     scene: scene.clone(),
@@ -608,11 +658,79 @@ impl<E: Experiment> ExperimentConfig<E> {
                     data: data.clone(),
                     train,
                     eval: eval.clone(),
+                    stages,
                 });
             }
         }
         Ok(plans)
     }
+}
+
+/// A cell's (or a stage's) train settings: `base` and then `over` merged, with only the
+/// row's learner's options kept, checked when the learner is registered.
+fn cell_train(
+    base: &[&toml::Table],
+    over: &[&toml::Table],
+    row: &RowConfig,
+    implemented: bool,
+    origin: &str,
+) -> Result<TrainConfig> {
+    let tables: Vec<&toml::Table> = base.iter().chain(over).copied().collect();
+    let mut train: TrainConfig = resolve(&tables, "train", origin)?;
+    // Only the row's own learner reads its entry: the others' are left out, so a DAML
+    // cell's config (and its cache fingerprint) does not change when a preset configures
+    // the baselines.
+    train.learner_options.retain(|name, _| *name == row.learner);
+    if implemented {
+        train.validate().map_err(|source| RunnerError::Pipeline {
+            context: origin.to_string(),
+            source: Box::new(source),
+        })?;
+    }
+    Ok(train)
+}
+
+/// The row's stages resolved over the cell's train tables `base` (see [`StageConfig`]).
+fn stage_plans(
+    base: &[&toml::Table],
+    row: &RowConfig,
+    implemented: bool,
+    cell: &str,
+) -> Result<Vec<StagePlan>> {
+    let mut keys = std::collections::BTreeSet::new();
+    let mut plans = Vec::with_capacity(row.stages.len());
+    for (i, stage) in row.stages.iter().enumerate() {
+        let origin = format!("{cell}, stage {}", stage.key);
+        if !keys.insert(&stage.key) || !plain_name(&stage.key) {
+            return Err(config_error(format!(
+                "{cell}: stage key '{}' is empty, repeated or not a plain name",
+                stage.key
+            )));
+        }
+        let mut loss_t = toml::Table::new();
+        if let Some(l) = &stage.loss {
+            let mut loss = toml::Table::new();
+            loss.insert("name".into(), l.clone().into());
+            let mut daml = toml::Table::new();
+            daml.insert("loss".into(), loss.into());
+            loss_t.insert("daml".into(), daml.into());
+        }
+        let mut train = cell_train(base, &[&stage.train, &loss_t], row, implemented, &origin)?;
+        if i > 0 {
+            if stage.train.contains_key("warm_start") {
+                return Err(config_error(format!(
+                    "{origin}: a stage after the first warm-starts from the stage before; it must not set warm_start"
+                )));
+            }
+            train.warm_start = None;
+        }
+        plans.push(StagePlan {
+            key: stage.key.clone(),
+            train,
+            passes: stage.passes,
+        });
+    }
+    Ok(plans)
 }
 
 /// Options of [`run`].
@@ -1071,6 +1189,91 @@ mod tests {
         // The experiment marker is not part of the file.
         let back: ExperimentConfig<Toy> = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
         assert_eq!(back, c);
+    }
+
+    #[test]
+    fn a_rows_stages_resolve_over_its_cells_settings() {
+        let text = "preset = \"tiny\"\nseed = 3\nscenes = [\"pushing\"]\n\n\
+            [[rows]]\nkey = \"daml-temporal\"\nlabel = \"DAML\"\nlearner = \"daml\"\nloss = \"temporal\"\n\n\
+            [[rows.stages]]\nkey = \"mil\"\nloss = \"bc\"\ntrain = { iterations = 7, sampler = { inner = \"robot\" } }\n\n\
+            [[rows.stages]]\nkey = \"robot-video\"\npasses = \"policy_and_loss\"\ntrain = { sampler = { inner = \"robot\" } }\n\n\
+            [train]\niterations = 5\n";
+        let c = ExperimentConfig::<Toy>::parse(text, "s.toml").unwrap();
+        let plan = &c.plan("s.toml").unwrap()[0];
+        let stages: Vec<_> = plan
+            .stages
+            .iter()
+            .map(|s| {
+                (
+                    s.key.as_str(),
+                    s.train.iterations,
+                    s.train.daml.loss.name.as_str(),
+                    s.train.sampler.inner,
+                    s.passes,
+                )
+            })
+            .collect();
+        use daml_data::InnerDemo;
+        assert_eq!(
+            stages,
+            [
+                ("mil", 7, "bc", InnerDemo::Robot, WarmStartParts::Policy),
+                (
+                    "robot-video",
+                    5,
+                    "temporal",
+                    InnerDemo::Robot,
+                    WarmStartParts::PolicyAndLoss
+                ),
+            ]
+        );
+        // The row's own run keeps the cell's settings.
+        assert_eq!(plan.train.sampler.inner, InnerDemo::Human);
+        assert_eq!(plan.train.iterations, 5);
+        // `--loss` keeps the stages; those without a loss follow the new one.
+        let linear = c.clone().with_loss("linear");
+        let plan = &linear.plan("s.toml").unwrap()[0];
+        assert_eq!(plan.stages[0].train.daml.loss.name, "bc");
+        assert_eq!(plan.stages[1].train.daml.loss.name, "linear");
+        // Stage keys are plain and unique, and only the first stage may set a warm start.
+        for (bad, says) in [
+            (
+                text.replace("\"robot-video\"", "\"mil\""),
+                "stage key 'mil'",
+            ),
+            (
+                text.replace(
+                    "passes = \"policy_and_loss\"\ntrain = {",
+                    "passes = \"policy_and_loss\"\ntrain = { warm_start = \"x.json\",",
+                ),
+                "must not set warm_start",
+            ),
+            (text.replace("passes", "pases"), "pases"),
+        ] {
+            let e = ExperimentConfig::<Toy>::parse(&bad, "s.toml")
+                .and_then(|c| c.plan("s.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(says), "{e}");
+        }
+        // The cell's warm start is the first stage's; the runner sets the others'.
+        let warm = text.replace(
+            "iterations = 5\n",
+            "iterations = 5\nwarm_start = \"x.json\"\n",
+        );
+        let plan = &ExperimentConfig::<Toy>::parse(&warm, "s.toml")
+            .unwrap()
+            .plan("s.toml")
+            .unwrap()[0];
+        assert!(plan.stages[0].train.warm_start.is_some());
+        assert!(plan.stages[1].train.warm_start.is_none());
+        assert!(plan.train.warm_start.is_none());
+        // A row without stages serialises as before (cell fingerprints stay valid).
+        let plain = ExperimentConfig::<Toy>::preset("tiny")
+            .unwrap()
+            .plan("tiny")
+            .unwrap();
+        assert!(!serde_json::to_string(&plain[0]).unwrap().contains("stages"));
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! Each file here is a module, so a test is named `<file>::<test>`; one file's tests run
 //! with `cargo test -p daml-integration-tests --test integration table1_smoke::`.
 
+mod curriculum_table1;
 mod eval_controls;
 mod every_preset_starts;
 mod experiment_configs;

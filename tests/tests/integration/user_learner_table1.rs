@@ -226,6 +226,7 @@ fn config() -> Table1Config {
         learner: "mean-action".into(),
         loss: None,
         policy_from_daml: false,
+        stages: Vec::new(),
     }];
     c
 }
