@@ -513,7 +513,8 @@ impl<E: Experiment> ExperimentConfig<E> {
     }
 
     /// Replaces the DAML rows by one DAML row with adaptation loss `loss`. It keeps the
-    /// first DAML row's stages: those without a loss of their own then use `loss` too.
+    /// first DAML row's stages (named in its label): those without a loss of their own then
+    /// use `loss` too.
     pub fn with_loss(mut self, loss: &str) -> Self {
         let stages = self
             .rows
@@ -522,9 +523,15 @@ impl<E: Experiment> ExperimentConfig<E> {
             .map(|r| r.stages.clone())
             .unwrap_or_default();
         self.rows.retain(|r| r.learner != "daml");
+        let after = if stages.is_empty() {
+            String::new()
+        } else {
+            let keys: Vec<&str> = stages.iter().map(|s| s.key.as_str()).collect();
+            format!(", after stages {}", keys.join(", "))
+        };
         self.rows.push(RowConfig {
             key: format!("daml-{loss}"),
-            label: format!("DAML, {loss} loss"),
+            label: format!("DAML, {loss} loss{after}"),
             learner: "daml".into(),
             loss: Some(loss.into()),
             policy_from_daml: false,
@@ -1232,6 +1239,10 @@ mod tests {
         assert_eq!(plan.train.iterations, 5);
         // `--loss` keeps the stages; those without a loss follow the new one.
         let linear = c.clone().with_loss("linear");
+        assert_eq!(
+            linear.rows[0].label,
+            "DAML, linear loss, after stages mil, robot-video"
+        );
         let plan = &linear.plan("s.toml").unwrap()[0];
         assert_eq!(plan.stages[0].train.daml.loss.name, "bc");
         assert_eq!(plan.stages[1].train.daml.loss.name, "linear");
