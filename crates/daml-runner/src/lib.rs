@@ -636,11 +636,7 @@ impl<E: Experiment> ExperimentConfig<E> {
                 row_t.insert("learner".into(), row.learner.clone().into());
                 row_t.insert("seed".into(), toml::Value::Integer(self.seed as i64));
                 if let Some(l) = &row.loss {
-                    let mut loss = toml::Table::new();
-                    loss.insert("name".into(), l.clone().into());
-                    let mut daml = toml::Table::new();
-                    daml.insert("loss".into(), loss.into());
-                    row_t.insert("daml".into(), daml.into());
+                    merge(&mut row_t, &loss_table(l));
                 }
                 let implemented = learners.contains(&row.learner.as_str());
                 let shared = if row.policy_from_daml {
@@ -671,6 +667,17 @@ impl<E: Experiment> ExperimentConfig<E> {
         }
         Ok(plans)
     }
+}
+
+/// The train table `{ daml = { loss = { name = loss } } }`.
+fn loss_table(loss: &str) -> toml::Table {
+    let mut name = toml::Table::new();
+    name.insert("name".into(), loss.into());
+    let mut daml = toml::Table::new();
+    daml.insert("loss".into(), name.into());
+    let mut train = toml::Table::new();
+    train.insert("daml".into(), daml.into());
+    train
 }
 
 /// A cell's (or a stage's) train settings: `base` and then `over` merged, with only the
@@ -714,14 +721,7 @@ fn stage_plans(
                 stage.key
             )));
         }
-        let mut loss_t = toml::Table::new();
-        if let Some(l) = &stage.loss {
-            let mut loss = toml::Table::new();
-            loss.insert("name".into(), l.clone().into());
-            let mut daml = toml::Table::new();
-            daml.insert("loss".into(), loss.into());
-            loss_t.insert("daml".into(), daml.into());
-        }
+        let loss_t = stage.loss.as_deref().map(loss_table).unwrap_or_default();
         let mut train = cell_train(base, &[&stage.train, &loss_t], row, implemented, &origin)?;
         if i > 0 {
             if stage.train.contains_key("warm_start") {
