@@ -1058,6 +1058,19 @@ pub fn train<B: PatchBackend>(
                 ),
             });
         }
+        if let (Some(warm), Some(sha)) = (&config.warm_start, &old.warm_start_sha256) {
+            // A run resumed on top of a changed source (a stage trained again) would mix
+            // two starts; the source may be gone, though (a resumed run does not read it).
+            if warm.from.exists() && file_sha256(&warm.from)? != *sha {
+                return Err(PipelineError::Conflict {
+                    path: warm.from.clone(),
+                    reason: format!(
+                        "the warm-start checkpoint changed since the run in {} started; start that run again (remove it) or point warm_start at the original",
+                        run_dir.display()
+                    ),
+                });
+            }
+        }
         info.warm_start_sha256 = old.warm_start_sha256;
         Some(ckpt)
     } else {

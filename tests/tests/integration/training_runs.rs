@@ -318,4 +318,19 @@ fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("nowhere.json"), "{e}");
+
+    // A run is not resumed on top of a source that changed since it started.
+    let longer_source = TrainConfig {
+        iterations: 3,
+        ..source_config
+    };
+    run(&longer_source, &data, &source_dir, true).unwrap();
+    let longer = TrainConfig {
+        iterations: 2,
+        ..warm
+    };
+    let e = run(&longer, &data, &tmp.path().join("warm"), true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("warm-start checkpoint changed"), "{e}");
 }
