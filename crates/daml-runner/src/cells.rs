@@ -19,7 +19,7 @@ use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{evaluate, train, Condition, LearnerConstructor, WarmStartConfig};
 
-use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError};
+use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError, StagePlan};
 
 /// A cell to run.
 pub(crate) struct PendingCell<'a> {
@@ -143,7 +143,7 @@ fn run_and_evaluate<B: PatchBackend>(
     let clock = Instant::now();
     let run_rel = format!("runs/{name}");
     let run_dir = out.join(&run_rel);
-    let warm_start = train_stages(run, ctx, progress, &prefix)?;
+    let warm_start = train_stages(run, &plan.stages, ctx, progress, &prefix)?;
     let mut row_train = plan.train.clone();
     if warm_start.is_some() {
         row_train.warm_start = warm_start;
@@ -201,17 +201,17 @@ fn run_and_evaluate<B: PatchBackend>(
 /// the one before; returns the warm start of the row's own run (`None` without stages).
 fn train_stages<B: PatchBackend>(
     run: &PendingRun<'_>,
+    stages: &[StagePlan],
     ctx: &CellContext<'_, B>,
     progress: bool,
     prefix: &str,
 ) -> Result<Option<WarmStartConfig>> {
-    let Some(first) = run.cells.first() else {
-        return Ok(None);
-    };
     let mut from: Option<WarmStartConfig> = None;
-    for stage in &first.plan.stages {
-        let name = format!("{}__{}", run.name, stage.key);
-        let dir = ctx.out.join("runs").join(&name);
+    for stage in stages {
+        let dir = ctx
+            .out
+            .join("runs")
+            .join(format!("{}__{}", run.name, stage.key));
         let mut config = stage.train.clone();
         if from.is_some() {
             config.warm_start = from.take();

@@ -1417,6 +1417,19 @@ mod tests {
         assert!(!md.contains("Conditioning demo"), "{md}");
     }
 
+    /// A table of one pushing cell in the DAML temporal row.
+    fn pushing_table(cell: CellResult) -> Table<Toy> {
+        Table::<Toy> {
+            preset: "x".into(),
+            seed: 0,
+            scenes: vec!["pushing".into()],
+            columns: Vec::new(),
+            rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
+            cells: vec![cell],
+            experiment: PhantomData,
+        }
+    }
+
     #[test]
     fn markdown_names_a_conditioning_demo_other_than_the_captions() {
         let evaluated = |domain| {
@@ -1436,16 +1449,7 @@ mod tests {
                 success_rate: 0.5,
                 controls: BTreeMap::new(),
             });
-            let t = Table::<Toy> {
-                preset: "x".into(),
-                seed: 0,
-                scenes: vec!["pushing".into()],
-                columns: Vec::new(),
-                rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
-                cells: vec![cell],
-                experiment: PhantomData,
-            };
-            t.markdown()
+            pushing_table(cell).markdown()
         };
         assert!(!evaluated(DataDomain::HumanSameView).contains("Conditioning demo"));
         let md = evaluated(DataDomain::Robot);
@@ -1485,15 +1489,7 @@ mod tests {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        let t = Table::<Toy> {
-            preset: "x".into(),
-            seed: 0,
-            scenes: vec!["pushing".into()],
-            columns: Vec::new(),
-            rows: vec![("daml-temporal".into(), "DAML, temporal loss".into())],
-            cells: vec![measured(adapted, controls)],
-            experiment: PhantomData,
-        };
+        let t = pushing_table(measured(adapted, controls));
         let md = t.markdown();
         assert!(
             md.contains(
