@@ -8,12 +8,13 @@
 //! hand-offs cost what they gain), so two cells side by side take the time of one; a cell's
 //! results are bitwise the same either way (docs/PERFORMANCE.md, "Training loop threads").
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use daml_core::Registry;
+use daml_core::{Registry, WarmStartParts};
 use daml_losses::LossConstructor;
 use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
@@ -52,6 +53,9 @@ pub(crate) struct CellContext<'a, B: PatchBackend> {
     pub(crate) progress: bool,
     pub(crate) learners: &'a Registry<LearnerConstructor<B>>,
     pub(crate) losses: &'a Registry<LossConstructor<B>>,
+    /// One lock per stage run folder: rows that share a stage train it once, the others
+    /// wait for it (with `jobs > 1`) and then reuse it.
+    pub(crate) stage_locks: Mutex<BTreeMap<PathBuf, Arc<Mutex<()>>>>,
 }
 
 /// Runs `runs` (each meta-trained once, then its cells evaluated), at most `jobs` at a time,
@@ -143,7 +147,7 @@ fn run_and_evaluate<B: PatchBackend>(
     let clock = Instant::now();
     let run_rel = format!("runs/{name}");
     let run_dir = out.join(&run_rel);
-    let warm_start = train_stages(run, &plan.stages, ctx, progress, &prefix)?;
+    let warm_start = train_stages(run, plan, ctx, progress, &prefix)?;
     let mut row_train = plan.train.clone();
     if warm_start.is_some() {
         row_train.warm_start = warm_start;
@@ -197,25 +201,52 @@ fn run_and_evaluate<B: PatchBackend>(
     Ok(results)
 }
 
-/// Trains the stages of the run's row one after another (`RowConfig::stages`), each from
-/// the one before; returns the warm start of the row's own run (`None` without stages).
+/// The run folder name of a stage, `<scene>__<key>-<hash>`: the hash is of its dataset
+/// folder, its train settings and the stage it starts from (`source`: that stage's folder
+/// name and what it passes), so a stage two rows share has one folder.
+fn stage_run_name(
+    scene: &str,
+    data_dir: &Path,
+    source: Option<&(String, WarmStartParts)>,
+    stage: &StagePlan,
+) -> Result<String> {
+    let data = data_dir.file_name().map(|n| n.to_string_lossy());
+    let hash = crate::short_hash(&(data, source, &stage.train), 4, "a stage's settings")?;
+    Ok(format!("{scene}__{}-{hash}", stage.key))
+}
+
+/// The lock of a stage's run folder (see [`CellContext::stage_locks`]).
+fn stage_lock<B: PatchBackend>(ctx: &CellContext<'_, B>, dir: &Path) -> Result<Arc<Mutex<()>>> {
+    let mut locks = ctx
+        .stage_locks
+        .lock()
+        .map_err(|_| RunnerError::Cells("the stage locks were poisoned".into()))?;
+    Ok(locks.entry(dir.to_path_buf()).or_default().clone())
+}
+
+/// Trains the stages of the cell's row one after another (`CellPlan::stages`), each from
+/// the one before; returns the warm start of the row's own run (`None` without stages). A
+/// stage another row has trained (or is training) is reused.
 fn train_stages<B: PatchBackend>(
     run: &PendingRun<'_>,
-    stages: &[StagePlan],
+    plan: &CellPlan,
     ctx: &CellContext<'_, B>,
     progress: bool,
     prefix: &str,
 ) -> Result<Option<WarmStartConfig>> {
     let mut from: Option<WarmStartConfig> = None;
-    for stage in stages {
-        let dir = ctx
-            .out
-            .join("runs")
-            .join(format!("{}__{}", run.name, stage.key));
+    let mut source: Option<(String, WarmStartParts)> = None;
+    for stage in &plan.stages {
+        let name = stage_run_name(&plan.scene, &run.data_dir, source.as_ref(), stage)?;
+        let dir = ctx.out.join("runs").join(&name);
         let mut config = stage.train.clone();
         if from.is_some() {
             config.warm_start = from.take();
         }
+        let lock = stage_lock(ctx, &dir)?;
+        let _trained_by_one_row = lock.lock().map_err(|_| {
+            RunnerError::Cells(format!("the lock of {} was poisoned", dir.display()))
+        })?;
         eprintln!(
             "{prefix}stage {} ({} iterations{}) in {}",
             stage.key,
@@ -252,6 +283,7 @@ fn train_stages<B: PatchBackend>(
             ))
         );
         let best = dir.join("best.json");
+        source = Some((name, stage.passes));
         from = Some(WarmStartConfig {
             from: if best.exists() {
                 best

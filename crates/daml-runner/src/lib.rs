@@ -201,18 +201,27 @@ pub struct RowConfig {
     pub stages: Vec<StageConfig>,
 }
 
-/// A stage of a row's curriculum: a training run in `OUT/runs/<scene>__<row>__<key>` with
+/// A stage of a row's curriculum: a training run in `OUT/runs/<scene>__<key>-<hash>` with
 /// the cell's train settings and the stage's overrides, made before the row's own run. A
 /// stage after the first warm-starts from the one before (`TrainConfig::warm_start`), and
 /// the row's run from the last stage, each taking what the stage before `passes` from its
 /// selected model (`best.json`; `checkpoint.json` for a run without validation). A
 /// `warm_start` in the cell's train settings is the first stage's. Stages are trained, not
 /// evaluated; a finished stage is reused and a killed one resumes.
+///
+/// The hash is of the stage's dataset, resolved train settings and the stage it starts from,
+/// so stages that are the same run in several rows (a `mil` stage before a temporal and a
+/// linear row) are trained once, by the first row that needs them; with `--jobs` the other
+/// waits for it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StageConfig {
-    /// Short key (a plain name, unique in the row): the end of the stage's run folder.
+    /// Short key (a plain name, unique in the row): in the stage's run folder.
     pub key: String,
+    /// The scenes whose cells train the stage (default: every scene); in the others the row
+    /// runs without it. Scene names of the experiment.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scenes: Vec<String>,
     /// The stage's adaptation loss (default: the row's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loss: Option<String>,
@@ -591,6 +600,23 @@ impl<E: Experiment> ExperimentConfig<E> {
                 )));
             }
         }
+        for r in &self.rows {
+            for stage in &r.stages {
+                if let Some(s) = stage
+                    .scenes
+                    .iter()
+                    .find(|s| !E::SCENES.contains(&s.as_str()))
+                {
+                    return Err(config_error(format!(
+                        "{origin}: row {}, stage {}: scene '{s}' is not a {} scene ({})",
+                        r.key,
+                        stage.key,
+                        E::NAME,
+                        E::SCENES.join(", ")
+                    )));
+                }
+            }
+        }
         let mut keys = std::collections::BTreeSet::new();
         for c in &self.columns {
             if !keys.insert(&c.key) || !plain_name(&c.key) {
@@ -647,16 +673,22 @@ impl<E: Experiment> ExperimentConfig<E> {
                 let cell = format!("{origin}: scene {scene}, row {}", row.key);
                 let base: [&toml::Table; 4] = [&shared, &self.train, &o.train, &row_t];
                 let mut train = cell_train(&base, &[], row, implemented, &cell)?;
-                let stages = stage_plans(&base, row, implemented, &cell)?;
+                let stages = stage_plans(&base, row, scene, implemented, &cell)?;
                 if !stages.is_empty() {
                     // The runner sets it: the row's run starts from its last stage (a
                     // `warm_start` of the cell's settings is the first stage's).
                     train.warm_start = None;
                 }
+                // The cell's row names only the stages of its scene, so a stage added for
+                // another scene leaves this cell's fingerprint as it was.
+                let mut cell_row = row.clone();
+                cell_row
+                    .stages
+                    .retain(|s| s.scenes.is_empty() || s.scenes.contains(scene));
                 plans.push(CellPlan {
                     scene: scene.clone(),
                     column: column.map(str::to_string),
-                    row: row.clone(),
+                    row: cell_row,
                     implemented,
                     data: data.clone(),
                     train,
@@ -704,15 +736,17 @@ fn cell_train(
     Ok(train)
 }
 
-/// The row's stages resolved over the cell's train tables `base` (see [`StageConfig`]).
+/// The row's stages in `scene`, resolved over the cell's train tables `base` (see
+/// [`StageConfig`]).
 fn stage_plans(
     base: &[&toml::Table],
     row: &RowConfig,
+    scene: &str,
     implemented: bool,
     cell: &str,
 ) -> Result<Vec<StagePlan>> {
     let mut keys = std::collections::BTreeSet::new();
-    let mut plans = Vec::with_capacity(row.stages.len());
+    let mut plans: Vec<StagePlan> = Vec::with_capacity(row.stages.len());
     for (i, stage) in row.stages.iter().enumerate() {
         let origin = format!("{cell}, stage {}", stage.key);
         if !keys.insert(&stage.key) || !plain_name(&stage.key) {
@@ -721,14 +755,17 @@ fn stage_plans(
                 stage.key
             )));
         }
+        if i > 0 && stage.train.contains_key("warm_start") {
+            return Err(config_error(format!(
+                "{origin}: a stage after the first warm-starts from the stage before; it must not set warm_start"
+            )));
+        }
+        if !stage.scenes.is_empty() && !stage.scenes.iter().any(|s| s == scene) {
+            continue;
+        }
         let loss_t = stage.loss.as_deref().map(loss_table).unwrap_or_default();
         let mut train = cell_train(base, &[&stage.train, &loss_t], row, implemented, &origin)?;
-        if i > 0 {
-            if stage.train.contains_key("warm_start") {
-                return Err(config_error(format!(
-                    "{origin}: a stage after the first warm-starts from the stage before; it must not set warm_start"
-                )));
-            }
+        if !plans.is_empty() {
             train.warm_start = None;
         }
         plans.push(StagePlan {
@@ -1033,7 +1070,9 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
         {
             Some(run) => {
                 let first = run.cells[0].plan;
-                if (&first.data, &first.train) != (&plan.data, &plan.train) {
+                if (&first.data, &first.train, &first.stages)
+                    != (&plan.data, &plan.train, &plan.stages)
+                {
                     return Err(config_error(format!(
                         "cells {} and {} share the run {run_name} but not its data and train settings",
                         run.cells[0].name, cell.name
@@ -1059,6 +1098,7 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
             progress: options.progress,
             learners,
             losses,
+            stage_locks: std::sync::Mutex::default(),
         },
         options.jobs,
     )?;
@@ -1279,6 +1319,26 @@ mod tests {
         assert!(plan.stages[0].train.warm_start.is_some());
         assert!(plan.stages[1].train.warm_start.is_none());
         assert!(plan.train.warm_start.is_none());
+        // A stage limited to other scenes is not part of this scene's curriculum (the
+        // warm-start rule counts the stages the cell trains); a scene the experiment does
+        // not have is refused.
+        let placing_only =
+            warm.replace("key = \"mil\"\n", "key = \"mil\"\nscenes = [\"placing\"]\n");
+        let plan = &ExperimentConfig::<Toy>::parse(&placing_only, "s.toml")
+            .unwrap()
+            .plan("s.toml")
+            .unwrap()[0];
+        let keys: Vec<&str> = plan.stages.iter().map(|s| s.key.as_str()).collect();
+        assert_eq!(keys, ["robot-video"]);
+        assert!(plan.stages[0].train.warm_start.is_some());
+        let e = ExperimentConfig::<Toy>::parse(
+            &placing_only.replace("[\"placing\"]", "[\"plaing\"]"),
+            "s.toml",
+        )
+        .and_then(|c| c.plan("s.toml"))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("stage mil: scene 'plaing'"), "{e}");
         // A row without stages serialises as before (cell fingerprints stay valid).
         let plain = ExperimentConfig::<Toy>::preset("tiny")
             .unwrap()

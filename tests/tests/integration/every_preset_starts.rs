@@ -1,7 +1,8 @@
 //! Every cell of every preset of every experiment starts: its settings resolve, its dataset
 //! has what its policy needs (a contact pose for pushing and pick-and-place, a final pose,
 //! the gripper, depth), its learner is built from the registry with the cell's options, and
-//! one meta-training step runs and gives a finite loss. Tiny datasets and batches keep it
+//! one meta-training step runs and gives a finite loss, for the cell's own run and for each
+//! stage of its row's curriculum (`[[rows.stages]]`). Tiny datasets and batches keep it
 //! fast; the networks, image sizes and heads are the presets' own. (A preset whose cell
 //! failed only at start-up, as the paper preset's pushing cell once did, fails here.)
 
@@ -9,14 +10,19 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use daml_data::{Dataset, DatasetOptions, InnerDemo, MetaBatchSampler, Split};
-use daml_pipeline::{build_learner, builtin_learners, dataset_shapes, CpuBackend};
+use daml_pipeline::{build_learner, builtin_learners, dataset_shapes, CpuBackend, TrainConfig};
 use daml_runner::{ensure_dataset, CellPlan, Experiment, ExperimentConfig};
 
-/// One meta-training step of `plan`'s learner on a one-task dataset under `out`.
-fn takes_a_step(plan: &CellPlan, out: &std::path::Path) -> Result<f64, String> {
+/// One meta-training step of `plan`'s learner with the train settings `train` (the cell's
+/// or a stage's) on a one-task dataset under `out`.
+fn takes_a_step(
+    plan: &CellPlan,
+    train: &TrainConfig,
+    out: &std::path::Path,
+) -> Result<f64, String> {
     let mut data = plan.data.clone();
     // A robot inner demo is a second robot demo of the task.
-    data.demos_per_task = match plan.train.sampler.inner {
+    data.demos_per_task = match train.sampler.inner {
         InnerDemo::Robot => 2,
         InnerDemo::Human => 1,
     };
@@ -27,7 +33,7 @@ fn takes_a_step(plan: &CellPlan, out: &std::path::Path) -> Result<f64, String> {
     let dataset =
         Arc::new(Dataset::open(&dir, &DatasetOptions::default()).map_err(|e| e.to_string())?);
     let shapes = dataset_shapes(&dataset).map_err(|e| e.to_string())?;
-    let mut train = plan.train.clone();
+    let mut train = train.clone();
     train.sampler.tasks_per_batch = 1;
     train.sampler.frames = 2;
     train.daml.inner_steps = 1;
@@ -62,14 +68,20 @@ fn every_cell_of<E: Experiment>() {
             if !stepped.insert(plan.run_name()) {
                 continue;
             }
-            let loss = takes_a_step(plan, out.path())
-                .unwrap_or_else(|e| panic!("{} {preset} {}: {e}", E::ID, plan.name()));
-            assert!(
-                loss.is_finite(),
-                "{} {preset} {}: loss {loss}",
-                E::ID,
-                plan.name()
-            );
+            let stages = plan
+                .stages
+                .iter()
+                .map(|s| (format!(", stage {}", s.key), &s.train));
+            for (stage, train) in std::iter::once((String::new(), &plan.train)).chain(stages) {
+                let loss = takes_a_step(plan, train, out.path())
+                    .unwrap_or_else(|e| panic!("{} {preset} {}{stage}: {e}", E::ID, plan.name()));
+                assert!(
+                    loss.is_finite(),
+                    "{} {preset} {}{stage}: loss {loss}",
+                    E::ID,
+                    plan.name()
+                );
+            }
         }
         eprintln!(
             "{} {preset}: {} training runs took a step",
