@@ -235,6 +235,13 @@ pub struct StageConfig {
     pub passes: WarmStartParts,
 }
 
+impl StageConfig {
+    /// Whether the cells of `scene` train this stage ([`StageConfig::scenes`]).
+    pub fn trains_in(&self, scene: &str) -> bool {
+        self.scenes.is_empty() || self.scenes.iter().any(|s| s == scene)
+    }
+}
+
 /// A stage of a cell's plan: its resolved train settings (without the warm start from the
 /// stage before, which the runner sets, since it names a folder under the output folder).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -682,9 +689,7 @@ impl<E: Experiment> ExperimentConfig<E> {
                 // The cell's row names only the stages of its scene, so a stage added for
                 // another scene leaves this cell's fingerprint as it was.
                 let mut cell_row = row.clone();
-                cell_row
-                    .stages
-                    .retain(|s| s.scenes.is_empty() || s.scenes.contains(scene));
+                cell_row.stages.retain(|s| s.trains_in(scene));
                 plans.push(CellPlan {
                     scene: scene.clone(),
                     column: column.map(str::to_string),
@@ -760,7 +765,7 @@ fn stage_plans(
                 "{origin}: a stage after the first warm-starts from the stage before; it must not set warm_start"
             )));
         }
-        if !stage.scenes.is_empty() && !stage.scenes.iter().any(|s| s == scene) {
+        if !stage.trains_in(scene) {
             continue;
         }
         let loss_t = stage.loss.as_deref().map(loss_table).unwrap_or_default();
@@ -1074,7 +1079,7 @@ pub fn run_with<B: PatchBackend, E: Experiment>(
                     != (&plan.data, &plan.train, &plan.stages)
                 {
                     return Err(config_error(format!(
-                        "cells {} and {} share the run {run_name} but not its data and train settings",
+                        "cells {} and {} share the run {run_name} but not its data, train settings and stages",
                         run.cells[0].name, cell.name
                     )));
                 }
