@@ -396,6 +396,7 @@ mod tests {
                     features: out.features,
                     hidden: out.hidden,
                     behaviour_cloning: None,
+                    pose_error: None,
                     attended_point: None,
                     attention: None,
                     attended_map: None,

@@ -14,6 +14,10 @@ pub struct LossInput<B: Backend> {
     /// Behavioural-cloning loss per demo `[N]`, present only when the inner demo has
     /// actions (MIL with robot demos); learned losses ignore it.
     pub behaviour_cloning: Option<Tensor<B, 1>>,
+    /// The policy's auxiliary pose loss per demo `[N]` on the inner demo's poses, present
+    /// only when the inner demo has actions and the loss asks for it
+    /// ([`AdaptationLoss::needs_poses`]).
+    pub pose_error: Option<Tensor<B, 1>>,
     /// The feature point `[N, T, 2]` the policy's pose heads attend to, where it has one
     /// ([`crate::PolicyOutput::attended_point`]).
     pub attended_point: Option<Tensor<B, 3>>,
@@ -41,6 +45,12 @@ pub trait AdaptationLoss<B: Backend> {
 
     /// Whether the loss needs the inner demo's actions (behavioural cloning).
     fn needs_actions(&self) -> bool {
+        false
+    }
+
+    /// Whether the loss needs the policy's auxiliary pose loss on the inner demo
+    /// ([`LossInput::pose_error`]; default false). Only a loss that needs actions gets it.
+    fn needs_poses(&self) -> bool {
         false
     }
 

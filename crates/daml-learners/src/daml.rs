@@ -7,7 +7,7 @@ use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor
 use daml_core::{
     state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, CoreError, DataShapes,
     HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations, ParamSet, ParamSpec,
-    ParamValues, Policy, Registry, RobotDemo, Targets, WarmStartParts,
+    ParamValues, Policy, PolicyOutput, Registry, RobotDemo, Targets, WarmStartParts,
 };
 use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -324,6 +324,7 @@ fn inner_adapt<AB, P>(
     targets: Option<&Targets<AB::InnerBackend>>,
     steps: usize,
     clip: Option<f32>,
+    first_frame_poses: bool,
 ) -> daml_core::Result<(ParamSet<AB::InnerBackend>, f64)>
 where
     AB: AutodiffBackend,
@@ -377,6 +378,10 @@ where
             (Some(t), true) => Some(policy.behaviour_cloning_loss(&out, t)),
             _ => None,
         };
+        let pose_error = match (&targets_ab, loss.needs_actions() && loss.needs_poses()) {
+            (Some(t), true) => Some(inner_pose_error(policy, &out, t, first_frame_poses)),
+            _ => None,
+        };
         let l = loss.loss(
             &psi_ab,
             &LossInput {
@@ -387,6 +392,7 @@ where
                 },
                 hidden: out.hidden,
                 behaviour_cloning,
+                pose_error,
                 attended_point: out.attended_point,
                 attention: out.attention,
                 attended_map: out.attended_map,
@@ -422,6 +428,22 @@ where
         }
     }
     Ok((ParamSet::new(specs, phi), first_loss))
+}
+
+/// The policy's auxiliary pose loss on the inner demo (its first step only with
+/// `first_frame`, as [`DamlConfig::aux_first_frame_only`] does for the outer demos).
+fn inner_pose_error<AB: Backend, P: Policy<AB>>(
+    policy: &P,
+    out: &PolicyOutput<AB>,
+    targets: &Targets<AB>,
+    first_frame: bool,
+) -> Tensor<AB, 1> {
+    if !first_frame {
+        return policy.auxiliary_loss(out, targets);
+    }
+    let mut first = out.clone();
+    first.poses = first.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
+    policy.auxiliary_loss(&first, targets)
 }
 
 use burn_tensor::ElementConversion;
@@ -771,6 +793,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             targets.as_ref(),
             self.config.inner_steps,
             self.config.inner_grad_clip,
+            self.config.aux_first_frame_only,
         )?;
         let outer_obs = batch.robot_observations::<Inner<B>>(&self.device);
         let outer_targets = batch.robot_targets::<Inner<B>>(&self.device);
@@ -967,6 +990,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             targets,
             self.config.inner_steps,
             self.config.inner_grad_clip,
+            self.config.aux_first_frame_only,
         )
     }
 }

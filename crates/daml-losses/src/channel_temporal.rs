@@ -227,6 +227,7 @@ mod tests {
             )
             .reshape([2, 8, 5]),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: None,
             attention: None,
             attended_map: None,

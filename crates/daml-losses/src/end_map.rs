@@ -188,6 +188,7 @@ mod tests {
             features: features(device),
             hidden: Tensor::zeros([1, 2, 3], device),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: None,
             attention: None,
             attended_map: Some(PixelDistribution {

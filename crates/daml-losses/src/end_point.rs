@@ -265,6 +265,7 @@ mod tests {
             features: Tensor::from_data(TensorData::new(features(), [1, 2, 4]), device),
             hidden: Tensor::zeros([1, 2, 3], device),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: Some(attended),
             attention: None,
             attended_map: None,

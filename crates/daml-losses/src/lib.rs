@@ -12,7 +12,8 @@
 //! * `end-map` ([`EndMapLoss`]): the mass of the policy's template map near where the
 //!   video's moving things end (not in the paper; issue 9's placing experiment).
 //! * `bc` ([`BehaviourCloningLoss`]): behavioural cloning on an inner demo that has
-//!   actions (MIL with robot demos).
+//!   actions (MIL with robot demos); the option `pose_weight` adds the auxiliary pose
+//!   loss on the inner demo's poses.
 //!
 //! `temporal` and `linear` take the option `template_mass` ([`TemplateMassConfig`], not in
 //! the paper): the log of the policy's template map's mass around each feature point, as
@@ -35,7 +36,7 @@ use burn_autodiff::Autodiff;
 use burn_tensor::backend::Backend;
 use daml_core::{AdaptationLoss, Registry};
 
-pub use bc::BehaviourCloningLoss;
+pub use bc::{BehaviourCloningLoss, BehaviourCloningLossConfig};
 pub use channel_temporal::{ChannelTemporalLoss, ChannelTemporalLossConfig};
 pub use end_map::{EndMapLoss, EndMapLossConfig};
 pub use end_point::{EndPointLoss, EndPointLossConfig};
@@ -248,6 +249,7 @@ mod tests {
             features: Tensor::zeros([2, 5, 4], &Default::default()),
             hidden: Tensor::ones([2, 5, 3], &Default::default()),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: None,
             attention: None,
             attended_map: None,
@@ -281,6 +283,7 @@ mod tests {
             features: features.clone(),
             hidden: Tensor::ones([1, 2, 3], &device),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: None,
             attention: None,
             attended_map: Some(daml_core::PixelDistribution {
@@ -329,6 +332,7 @@ mod tests {
             features: Tensor::ones([3, 12, 4], &device),
             hidden: Tensor::ones([3, 12, 5], &device).mul_scalar(0.5),
             behaviour_cloning: Some(Tensor::ones([3], &device)),
+            pose_error: None,
             attended_point: Some(Tensor::ones([3, 12, 2], &device).mul_scalar(0.3)),
             attention: Some(Tensor::ones([3, 2], &device).mul_scalar(0.5)),
             // A uniform map over four pixels at the image's corners.

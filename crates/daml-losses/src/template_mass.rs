@@ -131,6 +131,7 @@ mod tests {
             ),
             hidden: Tensor::zeros([1, 1, 3], device),
             behaviour_cloning: None,
+            pose_error: None,
             attended_point: None,
             attention: None,
             attended_map: Some(PixelDistribution {

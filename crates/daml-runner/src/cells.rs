@@ -8,9 +8,9 @@
 //! hand-offs cost what they gain), so two cells side by side take the time of one; a cell's
 //! results are bitwise the same either way (docs/PERFORMANCE.md, "Training loop threads").
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -20,7 +20,7 @@ use daml_nn::PatchBackend;
 use daml_pipeline::train::TrainOptions;
 use daml_pipeline::{evaluate, train, Condition, LearnerConstructor, WarmStartConfig};
 
-use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError, StagePlan};
+use crate::{out_cell_path, write_atomic, CellPlan, CellResult, Result, RunnerError};
 
 /// A cell to run.
 pub(crate) struct PendingCell<'a> {
@@ -58,8 +58,9 @@ pub(crate) struct CellContext<'a, B: PatchBackend> {
     pub(crate) stage_locks: Mutex<BTreeMap<PathBuf, Arc<Mutex<()>>>>,
 }
 
-/// Runs `runs` (each meta-trained once, then its cells evaluated), at most `jobs` at a time,
-/// and returns their cells' results in order. After a failure no further run starts; the
+/// Runs `runs` (each meta-trained once, then its cells evaluated), at most `jobs` at a time
+/// (those with curriculum stages first, see [`next_run`]), and returns their cells' results
+/// in table order. After a failure no further run starts; the
 /// runs already running finish (their cells are recorded, so a rerun reuses them), and the
 /// first failure in table order is returned.
 pub(crate) fn run_cells<B: PatchBackend>(
@@ -74,7 +75,7 @@ pub(crate) fn run_cells<B: PatchBackend>(
             .map(|run| run_and_evaluate(run, ctx, ctx.progress, false))
             .collect();
     }
-    let next = AtomicUsize::new(0);
+    let queue = Mutex::new(run_queue(runs));
     let failed = AtomicBool::new(false);
     let results: Vec<Mutex<Option<Result<Vec<CellResult>>>>> =
         runs.iter().map(|_| Mutex::new(None)).collect();
@@ -84,8 +85,10 @@ pub(crate) fn run_cells<B: PatchBackend>(
             .build()
             .map_err(|e| RunnerError::Cells(format!("building a cell's thread pool: {e}")))?;
         while !failed.load(Ordering::SeqCst) {
-            let i = next.fetch_add(1, Ordering::SeqCst);
-            let Some(run) = runs.get(i) else { break };
+            let Some(i) = next_run(&queue, runs, ctx)? else {
+                break;
+            };
+            let run = &runs[i];
             // Several runs print at once: each line names its run or cell; no progress bars.
             let result = pool.install(|| run_and_evaluate(run, ctx, false, true));
             if result.is_err() {
@@ -119,6 +122,63 @@ pub(crate) fn run_cells<B: PatchBackend>(
         }
     }
     Ok(finished)
+}
+
+/// Takes the next run to start from `queue`: the first whose curriculum stages no other
+/// worker is training, so a worker does not wait on a stage another row is training while
+/// other runs could start; when every run left waits on one, the first (its worker then
+/// waits for the stage and reuses it).
+pub(crate) fn next_run<B: PatchBackend>(
+    queue: &Mutex<VecDeque<usize>>,
+    runs: &[PendingRun<'_>],
+    ctx: &CellContext<'_, B>,
+) -> Result<Option<usize>> {
+    let mut queue = queue
+        .lock()
+        .map_err(|_| RunnerError::Cells("the run queue lock was poisoned".into()))?;
+    let mut pick = 0;
+    for (at, &i) in queue.iter().enumerate() {
+        if !stage_busy(&runs[i], ctx)? {
+            pick = at;
+            break;
+        }
+    }
+    Ok(queue.remove(pick))
+}
+
+/// The order in which workers take the runs: those with curriculum stages first (they take
+/// longest, and the runs without stages fill the workers that would otherwise wait on a
+/// stage another row is training), each group in table order.
+pub(crate) fn run_queue(runs: &[PendingRun<'_>]) -> VecDeque<usize> {
+    let mut order: Vec<usize> = (0..runs.len()).collect();
+    order.sort_by_key(|&i| {
+        runs[i]
+            .cells
+            .first()
+            .is_none_or(|c| c.plan.stages.is_empty())
+    });
+    VecDeque::from(order)
+}
+
+/// Whether another worker is training one of the run's curriculum stages now.
+fn stage_busy<B: PatchBackend>(run: &PendingRun<'_>, ctx: &CellContext<'_, B>) -> Result<bool> {
+    let Some(first) = run.cells.first() else {
+        return Ok(false);
+    };
+    for name in stage_run_names(first.plan, &run.data_dir)? {
+        let dir = ctx.out.join("runs").join(&name);
+        match stage_lock(ctx, &dir)?.try_lock() {
+            Ok(_) => {}
+            Err(std::sync::TryLockError::WouldBlock) => return Ok(true),
+            Err(std::sync::TryLockError::Poisoned(_)) => {
+                return Err(RunnerError::Cells(format!(
+                    "the lock of {} was poisoned",
+                    dir.display()
+                )))
+            }
+        }
+    }
+    Ok(false)
 }
 
 /// Meta-trains one run, then evaluates each of its cells, collects their curve and GIFs at
@@ -201,22 +261,32 @@ fn run_and_evaluate<B: PatchBackend>(
     Ok(results)
 }
 
-/// The run folder name of a stage, `<scene>__<key>-<hash>`: the hash is of its dataset
-/// folder, its train settings and the stage it starts from (`source`: that stage's folder
-/// name and what it passes), so a stage two rows share has one folder.
-fn stage_run_name(
-    scene: &str,
-    data_dir: &Path,
-    source: Option<&(String, WarmStartParts)>,
-    stage: &StagePlan,
-) -> Result<String> {
+/// The run folder names of a cell's curriculum stages, in order, `<scene>__<key>-<hash>`:
+/// a stage's hash is of its dataset folder, its train settings and the stage it starts
+/// from (that stage's folder name and what it passes), so a stage two rows share has one
+/// folder.
+pub(crate) fn stage_run_names(plan: &CellPlan, data_dir: &Path) -> Result<Vec<String>> {
     let data = data_dir.file_name().map(|n| n.to_string_lossy());
-    let hash = crate::short_hash(&(data, source, &stage.train), 4, "a stage's settings")?;
-    Ok(format!("{scene}__{}-{hash}", stage.key))
+    let mut names = Vec::with_capacity(plan.stages.len());
+    let mut source: Option<(String, WarmStartParts)> = None;
+    for stage in &plan.stages {
+        let hash = crate::short_hash(
+            &(&data, source.as_ref(), &stage.train),
+            4,
+            "a stage's settings",
+        )?;
+        let name = format!("{}__{}-{hash}", plan.scene, stage.key);
+        source = Some((name.clone(), stage.passes));
+        names.push(name);
+    }
+    Ok(names)
 }
 
 /// The lock of a stage's run folder (see [`CellContext::stage_locks`]).
-fn stage_lock<B: PatchBackend>(ctx: &CellContext<'_, B>, dir: &Path) -> Result<Arc<Mutex<()>>> {
+pub(crate) fn stage_lock<B: PatchBackend>(
+    ctx: &CellContext<'_, B>,
+    dir: &Path,
+) -> Result<Arc<Mutex<()>>> {
     let mut locks = ctx
         .stage_locks
         .lock()
@@ -235,10 +305,9 @@ fn train_stages<B: PatchBackend>(
     prefix: &str,
 ) -> Result<Option<WarmStartConfig>> {
     let mut from: Option<WarmStartConfig> = None;
-    let mut source: Option<(String, WarmStartParts)> = None;
-    for stage in &plan.stages {
-        let name = stage_run_name(&plan.scene, &run.data_dir, source.as_ref(), stage)?;
-        let dir = ctx.out.join("runs").join(&name);
+    let names = stage_run_names(plan, &run.data_dir)?;
+    for (stage, name) in plan.stages.iter().zip(&names) {
+        let dir = ctx.out.join("runs").join(name);
         let mut config = stage.train.clone();
         if from.is_some() {
             config.warm_start = from.take();
@@ -283,7 +352,6 @@ fn train_stages<B: PatchBackend>(
             ))
         );
         let best = dir.join("best.json");
-        source = Some((name, stage.passes));
         from = Some(WarmStartConfig {
             from: if best.exists() {
                 best

@@ -22,7 +22,8 @@
 //!
 //! Every dataset the remaining cells need is made first; the training runs (each with the
 //! evaluations of its cells) then run one after another, or [`RunOptions::jobs`] at a time,
-//! each on one thread (bitwise the same results).
+//! each on one thread (bitwise the same results; runs with curriculum stages first, see
+//! [`StageConfig`]).
 //!
 //! A row's learner is built by name from a learner registry (`daml_learners::builtin_learners`:
 //! `daml`, `contextual`, `da-lstm`; or [`run_with`] with a user's own learners registered in
@@ -211,8 +212,9 @@ pub struct RowConfig {
 ///
 /// The hash is of the stage's dataset, resolved train settings and the stage it starts from,
 /// so stages that are the same run in several rows (a `mil` stage before a temporal and a
-/// linear row) are trained once, by the first row that needs them; with `--jobs` the other
-/// waits for it.
+/// linear row) are trained once, by the first row that needs them. With `--jobs`, runs with
+/// stages start first, and a worker whose next run needs a stage another worker is
+/// training starts a run that does not, if one is left; otherwise it waits for the stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StageConfig {
@@ -1590,5 +1592,67 @@ mod tests {
             ),
             "{md}"
         );
+    }
+
+    #[test]
+    fn a_worker_starts_a_run_that_waits_on_no_stage() {
+        let stages =
+            "[[rows.stages]]\nkey = \"mil\"\nloss = \"bc\"\ntrain = { iterations = 7 }\n\n";
+        let text = format!(
+            "preset = \"tiny\"\nseed = 3\nscenes = [\"pushing\"]\n\n\
+            [[rows]]\nkey = \"contextual\"\nlabel = \"C\"\nlearner = \"contextual\"\n\n\
+            [[rows]]\nkey = \"daml-linear\"\nlabel = \"L\"\nlearner = \"daml\"\nloss = \"linear\"\n\n{stages}\
+            [[rows]]\nkey = \"daml-temporal\"\nlabel = \"T\"\nlearner = \"daml\"\nloss = \"temporal\"\n\n{stages}"
+        );
+        let c = ExperimentConfig::<Toy>::parse(&text, "s.toml").unwrap();
+        let plans = c.plan("s.toml").unwrap();
+        let runs: Vec<cells::PendingRun<'_>> = plans
+            .iter()
+            .enumerate()
+            .map(|(slot, plan)| cells::PendingRun {
+                name: plan.name(),
+                data_dir: PathBuf::from("data/pushing-0"),
+                cells: vec![cells::PendingCell {
+                    slot,
+                    header: String::new(),
+                    name: plan.name(),
+                    plan,
+                    fingerprint: String::new(),
+                    paper: None,
+                }],
+            })
+            .collect();
+        let (learners, losses) = (
+            builtin_learners::<CpuBackend>(),
+            daml_losses::builtin_losses::<CpuBackend>(),
+        );
+        let ctx = cells::CellContext {
+            out: Path::new("out"),
+            progress: false,
+            learners: &learners,
+            losses: &losses,
+            stage_locks: std::sync::Mutex::default(),
+        };
+        // The two DAML rows share their stage's folder.
+        let names: Vec<_> = runs
+            .iter()
+            .map(|r| cells::stage_run_names(r.cells[0].plan, &r.data_dir).unwrap())
+            .collect();
+        assert!(names[0].is_empty());
+        assert_eq!(names[1], names[2]);
+        assert_eq!(names[1].len(), 1);
+        // Runs with stages are taken first.
+        let queue = std::sync::Mutex::new(cells::run_queue(&runs));
+        assert_eq!(*queue.lock().unwrap(), [1, 2, 0]);
+        // The first DAML row trains the shared stage ...
+        assert_eq!(cells::next_run(&queue, &runs, &ctx).unwrap(), Some(1));
+        let lock = cells::stage_lock(&ctx, &Path::new("out/runs").join(&names[1][0])).unwrap();
+        let held = lock.lock().unwrap();
+        // ... so the next worker skips the row that waits on it ...
+        assert_eq!(cells::next_run(&queue, &runs, &ctx).unwrap(), Some(0));
+        // ... and, with nothing else left, takes it and waits.
+        assert_eq!(cells::next_run(&queue, &runs, &ctx).unwrap(), Some(2));
+        assert_eq!(cells::next_run(&queue, &runs, &ctx).unwrap(), None);
+        drop(held);
     }
 }
