@@ -117,6 +117,15 @@ pub struct PolicyOutput<B: Backend> {
     pub attended_map: Option<PixelDistribution<B>>,
 }
 
+impl<B: Backend> PolicyOutput<B> {
+    /// The output with each pose prediction cut to its first step (`[N, 1, P]`), for an
+    /// auxiliary pose loss on the first step only.
+    pub fn with_first_step_poses(mut self) -> Self {
+        self.poses = self.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
+        self
+    }
+}
+
 /// Supervision from robot demos.
 #[derive(Debug, Clone)]
 pub struct Targets<B: Backend> {

@@ -441,9 +441,7 @@ fn inner_pose_error<AB: Backend, P: Policy<AB>>(
     if !first_frame {
         return policy.auxiliary_loss(out, targets);
     }
-    let mut first = out.clone();
-    first.poses = first.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
-    policy.auxiliary_loss(&first, targets)
+    policy.auxiliary_loss(&out.clone().with_first_step_poses(), targets)
 }
 
 use burn_tensor::ElementConversion;
@@ -639,7 +637,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         let mut out = self.policy.forward_with_given_poses(phi, obs, &given);
         let bc = self.policy.behaviour_cloning_loss(&out, targets).mean();
         if self.config.aux_first_frame_only {
-            out.poses = out.poses.into_iter().map(|p| p.narrow(1, 0, 1)).collect();
+            out = out.with_first_step_poses();
         }
         let aux = self.policy.auxiliary_loss(&out, targets).mean();
         let meta = bc.clone() + aux.clone().mul_scalar(self.config.aux_weight);

@@ -170,12 +170,7 @@ fn stage_busy<B: PatchBackend>(run: &PendingRun<'_>, ctx: &CellContext<'_, B>) -
         match stage_lock(ctx, &dir)?.try_lock() {
             Ok(_) => {}
             Err(std::sync::TryLockError::WouldBlock) => return Ok(true),
-            Err(std::sync::TryLockError::Poisoned(_)) => {
-                return Err(RunnerError::Cells(format!(
-                    "the lock of {} was poisoned",
-                    dir.display()
-                )))
-            }
+            Err(std::sync::TryLockError::Poisoned(_)) => return Err(poisoned_stage_lock(&dir)),
         }
     }
     Ok(false)
@@ -282,6 +277,10 @@ pub(crate) fn stage_run_names(plan: &CellPlan, data_dir: &Path) -> Result<Vec<St
     Ok(names)
 }
 
+fn poisoned_stage_lock(dir: &Path) -> RunnerError {
+    RunnerError::Cells(format!("the lock of {} was poisoned", dir.display()))
+}
+
 /// The lock of a stage's run folder (see [`CellContext::stage_locks`]).
 pub(crate) fn stage_lock<B: PatchBackend>(
     ctx: &CellContext<'_, B>,
@@ -313,9 +312,7 @@ fn train_stages<B: PatchBackend>(
             config.warm_start = from.take();
         }
         let lock = stage_lock(ctx, &dir)?;
-        let _trained_by_one_row = lock.lock().map_err(|_| {
-            RunnerError::Cells(format!("the lock of {} was poisoned", dir.display()))
-        })?;
+        let _trained_by_one_row = lock.lock().map_err(|_| poisoned_stage_lock(&dir))?;
         eprintln!(
             "{prefix}stage {} ({} iterations{}) in {}",
             stage.key,
