@@ -147,6 +147,20 @@ impl<B: Backend> Targets<B> {
             AuxPose::Contact => self.contact_pose.as_ref(),
         }
     }
+
+    /// These targets with the auxiliary poses of `kinds` only: the others are dropped, so
+    /// [`Policy::auxiliary_loss`] leaves their heads out.
+    pub fn with_poses_of(&self, kinds: &[AuxPose]) -> Self {
+        let keep = |kind: AuxPose, pose: &Option<Tensor<B, 2>>| {
+            pose.clone().filter(|_| kinds.contains(&kind))
+        };
+        Targets {
+            actions: self.actions.clone(),
+            gripper: self.gripper.clone(),
+            final_pose: keep(AuxPose::Final, &self.final_pose),
+            contact_pose: keep(AuxPose::Contact, &self.contact_pose),
+        }
+    }
 }
 
 /// A policy written functionally: the architecture lives in `self`, the parameters are

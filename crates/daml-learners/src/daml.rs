@@ -5,9 +5,10 @@ use std::sync::Arc;
 use burn_autodiff::Autodiff;
 use burn_tensor::{activation, backend::AutodiffBackend, backend::Backend, Tensor, TensorData};
 use daml_core::{
-    state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, CoreError, DataShapes,
-    HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations, ParamSet, ParamSpec,
-    ParamValues, Policy, PolicyOutput, Registry, RobotDemo, Targets, WarmStartParts,
+    state_from_json, state_to_json, Action, AdaptationLoss, AdaptedPolicy, AuxPose, CoreError,
+    DataShapes, HumanDemo, LossInput, MetaBatch, MetaLearner, MetaStepStats, Observations,
+    ParamSet, ParamSpec, ParamValues, Policy, PolicyOutput, Registry, RobotDemo, Targets,
+    WarmStartParts,
 };
 use daml_losses::{builtin_losses, LossConstructor, LossSpec, NestedLoss};
 use daml_nn::{ActionHeadConfig, ConvPolicy, PolicyConfig};
@@ -116,6 +117,17 @@ pub struct DamlConfig {
     /// head.
     #[serde(skip_serializing_if = "daml_core::is_default")]
     pub unadapted_aux_weight: f32,
+    /// The pose heads that [`DamlConfig::unadapted_aux_weight`]'s loss supervises (default
+    /// empty: every head of `policy.aux_poses`). A pose that depends on the task, such as
+    /// pick-and-place's final pose (the container the video shows), cannot be known before
+    /// the inner step, so supervising theta on it teaches its head the average over the
+    /// tasks, the middle container; `["contact"]` keeps the term to the pose theta can see.
+    /// (On pick-and-place's first curriculum stage this did not make the adapted final head
+    /// read the container: README, issue 9, thirty-third session.) Not in the paper. Left
+    /// out of the serialised config when empty, so earlier cache keys stay valid; each kind
+    /// must be one of `policy.aux_poses`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub unadapted_aux_poses: Vec<AuxPose>,
 }
 
 fn is_one(v: &usize) -> bool {
@@ -141,6 +153,7 @@ impl Default for DamlConfig {
             pose_teacher_forcing: 0.0,
             pose_teacher_forcing_from: 0,
             unadapted_aux_weight: 0.0,
+            unadapted_aux_poses: Vec::new(),
         }
     }
 }
@@ -198,6 +211,21 @@ impl DamlConfig {
         if u > 0.0 && self.policy.aux_poses.is_empty() {
             return Err(LearnerError::Config(
                 "unadapted_aux_weight needs an auxiliary pose head (policy.aux_poses)".into(),
+            ));
+        }
+        if let Some(kind) = self
+            .unadapted_aux_poses
+            .iter()
+            .find(|k| !self.policy.aux_poses.contains(k))
+        {
+            return Err(LearnerError::Config(format!(
+                "unadapted_aux_poses names {kind:?}, which is not a head of policy.aux_poses ({:?})",
+                self.policy.aux_poses
+            )));
+        }
+        if u == 0.0 && !self.unadapted_aux_poses.is_empty() {
+            return Err(LearnerError::Config(
+                "unadapted_aux_poses without unadapted_aux_weight (a weight above 0)".into(),
             ));
         }
         if !(self.adam.lr.is_finite() && self.adam.lr > 0.0) {
@@ -660,7 +688,13 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         } else {
             self.policy.forward(theta, obs)
         };
-        self.policy.auxiliary_loss(&out, targets).mean()
+        let kinds = &self.config.unadapted_aux_poses;
+        if kinds.is_empty() {
+            return self.policy.auxiliary_loss(&out, targets).mean();
+        }
+        self.policy
+            .auxiliary_loss(&out, &targets.with_poses_of(kinds))
+            .mean()
     }
 
     fn check_batch(&self, batch: &MetaBatch) -> daml_core::Result<()> {

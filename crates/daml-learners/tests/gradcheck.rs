@@ -4,7 +4,10 @@
 
 use burn_ndarray::NdArray;
 use burn_tensor::{Tensor, TensorData};
-use daml_core::{dummy::dummy_meta_batch, MetaLearner};
+use daml_core::{
+    dummy::{dummy_meta_batch, dummy_meta_batch_shaped, DummyBatchShape},
+    MetaLearner,
+};
 use daml_learners::{Daml, DamlConfig, LossSelection};
 use daml_nn::{AuxPose, ConvLayerConfig, PolicyConfig};
 use rand::{Rng, SeedableRng};
@@ -356,6 +359,84 @@ fn the_unadapted_pose_loss_weight_is_non_negative_and_needs_a_pose_head() {
     config.policy.aux_poses.clear();
     let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
     assert!(err.contains("aux_poses"), "{err}");
+}
+
+#[test]
+fn the_unadapted_pose_loss_supervises_only_the_heads_it_names() {
+    let device = Default::default();
+    let shape = DummyBatchShape {
+        tasks: 2,
+        frames: 4,
+        height: 6,
+        width: 6,
+        state_dim: 2,
+        action_dim: 2,
+        gripper: false,
+        contact_pose: true,
+    };
+    let mut batch = dummy_meta_batch_shaped(&shape, 31);
+    // Final and contact targets apart from each other and from zero, so each head's loss
+    // is its own.
+    for (i, task) in batch.tasks.iter_mut().enumerate() {
+        task.robot.final_pose = vec![0.3 + 0.1 * i as f32; 9];
+        task.robot.contact_pose = Some(vec![-0.4 - 0.2 * i as f32; 9]);
+    }
+    let gradients = |weight: f32, kinds: Vec<AuxPose>| {
+        let mut config = DamlConfig {
+            unadapted_aux_weight: weight,
+            unadapted_aux_poses: kinds,
+            ..tiny_config("linear", 1)
+        };
+        config.policy.aux_poses = vec![AuxPose::Final, AuxPose::Contact];
+        let learner = Daml::<B>::new(config, &device).unwrap();
+        learner.meta_gradients(&batch).unwrap()
+    };
+    let plain = gradients(0.0, vec![]).stats.meta_loss;
+    let every = gradients(2.0, vec![]);
+    let both = gradients(2.0, vec![AuxPose::Contact, AuxPose::Final]);
+    assert_eq!(
+        flat(&both),
+        flat(&every),
+        "naming every head is the default"
+    );
+    let added = |kinds: Vec<AuxPose>| gradients(2.0, kinds).stats.meta_loss - plain;
+    let (final_only, contact_only) = (added(vec![AuxPose::Final]), added(vec![AuxPose::Contact]));
+    assert!(
+        final_only > 1e-6 && contact_only > 1e-6,
+        "{final_only} {contact_only}"
+    );
+    let all = every.stats.meta_loss - plain;
+    assert!(
+        (final_only + contact_only - all).abs() < 1e-6,
+        "the heads' terms add up: {final_only} + {contact_only} against {all}"
+    );
+    assert_ne!(
+        flat(&gradients(2.0, vec![AuxPose::Contact])),
+        flat(&every),
+        "the final head's term is left out"
+    );
+}
+
+#[test]
+fn the_unadapted_pose_heads_must_be_the_policy_s_and_need_a_weight() {
+    let device = Default::default();
+    let mut config = DamlConfig {
+        unadapted_aux_weight: 1.0,
+        unadapted_aux_poses: vec![AuxPose::Contact],
+        ..tiny_config("linear", 1)
+    };
+    config.policy.aux_poses = vec![AuxPose::Final];
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(
+        err.contains("unadapted_aux_poses") && err.contains("Contact"),
+        "{err}"
+    );
+    let config = DamlConfig {
+        unadapted_aux_poses: vec![AuxPose::Final],
+        ..tiny_config("linear", 1)
+    };
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(err.contains("unadapted_aux_weight"), "{err}");
 }
 
 #[test]
