@@ -128,6 +128,19 @@ pub struct DamlConfig {
     /// must be one of `policy.aux_poses`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub unadapted_aux_poses: Vec<AuxPose>,
+    /// The pose heads whose error on the inner demo an adaptation loss that asks for it
+    /// (`bc` with a `pose_weight`) adds to the inner step (default empty: every head of
+    /// `policy.aux_poses`). A pose that does not depend on the task, such as
+    /// pick-and-place's contact pose (the scene has one item), tells the inner step
+    /// nothing about the task; `["final"]` keeps the term to the pose the demo shows.
+    /// (With both poses in pick-and-place's first curriculum stage, the adapted contact
+    /// head's lateral error was 2.8 cm against 1.6 cm without the term; with `["final"]`
+    /// the cell after stages 2 and 3 scored 11.1 % against 15.6 % with both, its contact
+    /// error 2.5 cm against 2.3: no gain measured. README, issue 9, thirty-fifth
+    /// session.) Not in the paper. Left out of the serialised config when empty, so
+    /// earlier cache keys stay valid; each kind must be one of `policy.aux_poses`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub inner_aux_poses: Vec<AuxPose>,
 }
 
 fn is_one(v: &usize) -> bool {
@@ -154,6 +167,7 @@ impl Default for DamlConfig {
             pose_teacher_forcing_from: 0,
             unadapted_aux_weight: 0.0,
             unadapted_aux_poses: Vec::new(),
+            inner_aux_poses: Vec::new(),
         }
     }
 }
@@ -220,6 +234,16 @@ impl DamlConfig {
         {
             return Err(LearnerError::Config(format!(
                 "unadapted_aux_poses names {kind:?}, which is not a head of policy.aux_poses ({:?})",
+                self.policy.aux_poses
+            )));
+        }
+        if let Some(kind) = self
+            .inner_aux_poses
+            .iter()
+            .find(|k| !self.policy.aux_poses.contains(k))
+        {
+            return Err(LearnerError::Config(format!(
+                "inner_aux_poses names {kind:?}, which is not a head of policy.aux_poses ({:?})",
                 self.policy.aux_poses
             )));
         }
@@ -621,7 +645,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
             }
             Ok((
                 observations,
-                Some(daml_core::robot_targets(&demos, &self.device)),
+                Some(self.inner_targets(daml_core::robot_targets(&demos, &self.device))),
             ))
         } else {
             Ok((
@@ -629,6 +653,16 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
                 None,
             ))
         }
+    }
+
+    /// An inner robot demo's targets with only the poses of
+    /// [`DamlConfig::inner_aux_poses`] (all of them when it is empty).
+    fn inner_targets<BB: Backend>(&self, targets: Targets<BB>) -> Targets<BB> {
+        let kinds = &self.config.inner_aux_poses;
+        if kinds.is_empty() {
+            return targets;
+        }
+        targets.with_poses_of(kinds)
     }
 
     /// Whether the current meta-training step teaches the action layers with the true
@@ -1208,7 +1242,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         if self.config.zero_inner_state {
             obs.state = obs.state.zeros_like();
         }
-        let targets = daml_core::robot_targets::<B>(&[demo], &self.device);
+        let targets = self.inner_targets(daml_core::robot_targets::<B>(&[demo], &self.device));
         let (phi, _) = self.adapt_untracked(&obs, Some(&targets))?;
         Ok(self.with_params(phi))
     }

@@ -440,6 +440,84 @@ fn the_unadapted_pose_heads_must_be_the_policy_s_and_need_a_weight() {
 }
 
 #[test]
+fn the_inner_pose_term_uses_only_the_heads_inner_aux_poses_names() {
+    let device = Default::default();
+    let shape = DummyBatchShape {
+        tasks: 2,
+        frames: 4,
+        height: 6,
+        width: 6,
+        state_dim: 2,
+        action_dim: 2,
+        gripper: false,
+        contact_pose: true,
+    };
+    let mut batch = dummy_meta_batch_shaped(&shape, 37);
+    for (i, task) in batch.tasks.iter_mut().enumerate() {
+        task.robot.final_pose = vec![0.3 + 0.1 * i as f32; 9];
+        task.robot.contact_pose = Some(vec![-0.4 - 0.2 * i as f32; 9]);
+        task.inner_actions = Some(task.robot.clone());
+    }
+    // The inner demos' contact poses moved: only a term that reads them can tell.
+    let mut moved = batch.clone();
+    for task in &mut moved.tasks {
+        let inner = task.inner_actions.as_mut().unwrap();
+        inner
+            .contact_pose
+            .as_mut()
+            .unwrap()
+            .iter_mut()
+            .for_each(|v| *v += 0.5);
+    }
+    let gradients = |kinds: Vec<AuxPose>, batch: &daml_core::MetaBatch| {
+        let mut config = DamlConfig {
+            loss: LossSelection {
+                name: "bc".into(),
+                options: serde_json::json!({ "pose_weight": 2.0 }),
+            },
+            inner_aux_poses: kinds,
+            ..tiny_config("linear", 1)
+        };
+        config.policy.aux_poses = vec![AuxPose::Final, AuxPose::Contact];
+        let learner = Daml::<B>::new(config, &device).unwrap();
+        flat(&learner.meta_gradients(batch).unwrap())
+    };
+    let every = gradients(vec![], &batch);
+    assert_eq!(
+        gradients(vec![AuxPose::Contact, AuxPose::Final], &batch),
+        every,
+        "naming every head is the default"
+    );
+    assert_ne!(
+        every,
+        gradients(vec![], &moved),
+        "the default reads the contact pose"
+    );
+    let final_only = gradients(vec![AuxPose::Final], &batch);
+    assert_ne!(final_only, every, "the contact head's term is left out");
+    assert_eq!(
+        final_only,
+        gradients(vec![AuxPose::Final], &moved),
+        "without it the inner demo's contact pose is unused"
+    );
+}
+
+#[test]
+fn the_inner_pose_heads_must_be_the_policy_s() {
+    let device = Default::default();
+    let mut config = DamlConfig {
+        inner_aux_poses: vec![AuxPose::Contact],
+        ..tiny_config("linear", 1)
+    };
+    config.policy.aux_poses = vec![AuxPose::Final];
+    let err = Daml::<B>::new(config, &device).err().unwrap().to_string();
+    assert!(
+        err.contains("inner_aux_poses") && err.contains("Contact"),
+        "{err}"
+    );
+}
+
+#[test]
 fn pose_teacher_forcing_of_a_contact_pose_the_demos_lack_is_an_error_naming_it() {
     let device = Default::default();
     let batch = dummy_meta_batch(2, 4, 6, 2, 2, 23);

@@ -991,6 +991,22 @@ fn validate_model(
     })
 }
 
+/// The warm start a resumed run was started with, as `now` names it when the two differ only
+/// in how they spell the source's path (relative or absolute, an output folder moved or
+/// hard-linked elsewhere): a resumed run does not read the source, and where the source
+/// exists its content is checked against the one the run started from.
+fn same_warm_start_source(
+    then: Option<WarmStartConfig>,
+    now: &Option<WarmStartConfig>,
+) -> Option<WarmStartConfig> {
+    match (then, now) {
+        (Some(t), Some(n)) if t.take == n.take && t.from.file_name() == n.from.file_name() => {
+            Some(n.clone())
+        }
+        (then, _) => then,
+    }
+}
+
 /// Meta-trains `config` on the dataset in `data_dir` into `run_dir` (see the module docs):
 /// the learner `config.learner` from `learners` (for example
 /// `daml_learners::builtin_learners()` plus a user's own), with adaptation losses from
@@ -1043,6 +1059,7 @@ pub fn train<B: PatchBackend>(
         let old: RunInfo = read_json(&info_path)?;
         let mut a = old.config.clone();
         a.iterations = config.iterations;
+        a.warm_start = same_warm_start_source(a.warm_start, &config.warm_start);
         if a != config {
             return Err(PipelineError::Conflict {
                 path: info_path,

@@ -111,17 +111,34 @@ pub(crate) fn run_cells<B: PatchBackend>(
             })
             .collect::<Result<Vec<()>>>()
     })?;
+    let results = results
+        .into_iter()
+        .map(|slot| {
+            slot.into_inner()
+                .map_err(|_| RunnerError::Cells("a cell's result lock was poisoned".into()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    collect_results(runs, results)
+}
+
+/// The runs' results in table order, or the first failure in table order. A failure stops
+/// the runs not yet started, so a run that did not run is an error only when none failed.
+fn collect_results(
+    runs: &[PendingRun<'_>],
+    results: Vec<Option<Result<Vec<CellResult>>>>,
+) -> Result<Vec<Vec<CellResult>>> {
     let mut finished = Vec::with_capacity(runs.len());
-    for (run, slot) in runs.iter().zip(results) {
-        let result = slot
-            .into_inner()
-            .map_err(|_| RunnerError::Cells("a cell's result lock was poisoned".into()))?;
+    let mut not_run = None;
+    for (run, result) in runs.iter().zip(results) {
         match result {
             Some(r) => finished.push(r?),
-            None => return Err(RunnerError::Cells(format!("run {} did not run", run.name))),
+            None => not_run = not_run.or(Some(&run.name)),
         }
     }
-    Ok(finished)
+    match not_run {
+        Some(name) => Err(RunnerError::Cells(format!("run {name} did not run"))),
+        None => Ok(finished),
+    }
 }
 
 /// Takes the next run to start from `queue`: the first whose curriculum stages no other
@@ -468,4 +485,37 @@ fn copy_outputs(
         std::fs::copy(&src, &dst).map_err(io(&src))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pending(name: &str) -> PendingRun<'static> {
+        PendingRun {
+            name: name.into(),
+            data_dir: PathBuf::from("data"),
+            cells: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_failed_run_is_reported_before_the_runs_it_kept_from_starting() {
+        let runs = [pending("a"), pending("b"), pending("c")];
+        let failure = || Some(Err(RunnerError::Cells("b broke".into())));
+        // `a` never started because `b` (later in table order) failed first.
+        let e = collect_results(&runs, vec![None, failure(), Some(Ok(Vec::new()))])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("b broke"), "{e}");
+        let e = collect_results(
+            &runs,
+            vec![Some(Ok(Vec::new())), None, Some(Ok(Vec::new()))],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("run b did not run"), "{e}");
+        let ok = collect_results(&runs, (0..3).map(|_| Some(Ok(Vec::new()))).collect());
+        assert_eq!(ok.unwrap().len(), 3);
+    }
 }

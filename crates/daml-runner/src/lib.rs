@@ -218,7 +218,10 @@ pub struct RowConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StageConfig {
-    /// Short key (a plain name, unique in the row): in the stage's run folder.
+    /// Short key (a plain name): in the stage's run folder. Unique among the row's stages
+    /// that train in one scene; two stages of a row may share it when their `scenes` do
+    /// not overlap (a `mil` stage whose settings differ between placing and
+    /// pick-and-place).
     pub key: String,
     /// The scenes whose cells train the stage (default: every scene); in the others the row
     /// runs without it. Scene names of the experiment.
@@ -754,7 +757,7 @@ fn stage_plans(
 ) -> Result<Vec<StagePlan>> {
     let mut keys = std::collections::BTreeSet::new();
     let mut plans: Vec<StagePlan> = Vec::with_capacity(row.stages.len());
-    for (i, stage) in row.stages.iter().enumerate() {
+    for stage in row.stages.iter().filter(|s| s.trains_in(scene)) {
         let origin = format!("{cell}, stage {}", stage.key);
         if !keys.insert(&stage.key) || !plain_name(&stage.key) {
             return Err(config_error(format!(
@@ -762,13 +765,10 @@ fn stage_plans(
                 stage.key
             )));
         }
-        if i > 0 && stage.train.contains_key("warm_start") {
+        if !plans.is_empty() && stage.train.contains_key("warm_start") {
             return Err(config_error(format!(
                 "{origin}: a stage after the first warm-starts from the stage before; it must not set warm_start"
             )));
-        }
-        if !stage.trains_in(scene) {
-            continue;
         }
         let loss_t = stage.loss.as_deref().map(loss_table).unwrap_or_default();
         let mut train = cell_train(base, &[&stage.train, &loss_t], row, implemented, &origin)?;
@@ -1346,6 +1346,49 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("stage mil: scene 'plaing'"), "{e}");
+        // Two stages may share a key when they train in different scenes: each scene's
+        // cell trains its own.
+        let per_scene = text
+            .replace(
+                "scenes = [\"pushing\"]",
+                "scenes = [\"placing\", \"pushing\"]",
+            )
+            .replace(
+                "[[rows.stages]]\nkey = \"mil\"\n",
+                "[[rows.stages]]\nkey = \"mil\"\nscenes = [\"placing\"]\n",
+            )
+            .replace(
+                "[[rows.stages]]\nkey = \"robot-video\"",
+                "[[rows.stages]]\nkey = \"mil\"\nscenes = [\"pushing\"]\nloss = \"bc\"\n\
+                 train = { iterations = 9, sampler = { inner = \"robot\" } }\n\n\
+                 [[rows.stages]]\nkey = \"robot-video\"",
+            );
+        let plans = ExperimentConfig::<Toy>::parse(&per_scene, "s.toml")
+            .unwrap()
+            .plan("s.toml")
+            .unwrap();
+        let mil: Vec<(&str, u64, usize)> = plans
+            .iter()
+            .map(|p| {
+                (
+                    p.scene.as_str(),
+                    p.stages[0].train.iterations,
+                    p.stages.len(),
+                )
+            })
+            .collect();
+        assert_eq!(mil, [("placing", 7, 2), ("pushing", 9, 2)]);
+        let e = ExperimentConfig::<Toy>::parse(
+            &per_scene.replace("scenes = [\"pushing\"]\nloss", "loss"),
+            "s.toml",
+        )
+        .and_then(|c| c.plan("s.toml"))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("stage key 'mil'") && e.contains("repeated"),
+            "{e}"
+        );
         // A row without stages serialises as before (cell fingerprints stay valid).
         let plain = ExperimentConfig::<Toy>::preset("tiny")
             .unwrap()

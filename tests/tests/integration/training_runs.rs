@@ -319,6 +319,31 @@ fn a_warm_start_takes_the_policy_and_starts_the_rest_fresh() {
         .to_string();
     assert!(e.contains("nowhere.json"), "{e}");
 
+    // A resumed run may name the same source by another path (its output folder moved or
+    // hard-linked elsewhere, a relative path made absolute).
+    let moved = tmp.path().join("moved");
+    std::fs::create_dir_all(&moved).unwrap();
+    std::fs::copy(&source_path, moved.join("checkpoint.json")).unwrap();
+    let elsewhere = TrainConfig {
+        warm_start: Some(WarmStartConfig {
+            from: moved.join("checkpoint.json"),
+            take: WarmStartParts::Policy,
+        }),
+        ..warm.clone()
+    };
+    run(&elsewhere, &data, &tmp.path().join("warm"), true).unwrap();
+    let taking_more = TrainConfig {
+        warm_start: Some(WarmStartConfig {
+            from: moved.join("checkpoint.json"),
+            take: WarmStartParts::PolicyAndLoss,
+        }),
+        ..warm.clone()
+    };
+    let e = run(&taking_more, &data, &tmp.path().join("warm"), true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("another config"), "{e}");
+
     // A run is not resumed on top of a source that changed since it started.
     let longer_source = TrainConfig {
         iterations: 3,
