@@ -173,6 +173,17 @@ impl Default for DamlConfig {
 }
 
 impl DamlConfig {
+    /// Checks that every pose kind of the option `field` is a head of `policy.aux_poses`.
+    fn check_pose_heads(&self, field: &str, kinds: &[AuxPose]) -> Result<(), LearnerError> {
+        match kinds.iter().find(|k| !self.policy.aux_poses.contains(k)) {
+            Some(kind) => Err(LearnerError::Config(format!(
+                "{field} names {kind:?}, which is not a head of policy.aux_poses ({:?})",
+                self.policy.aux_poses
+            ))),
+            None => Ok(()),
+        }
+    }
+
     /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<(), LearnerError> {
         self.policy.validate()?;
@@ -227,26 +238,8 @@ impl DamlConfig {
                 "unadapted_aux_weight needs an auxiliary pose head (policy.aux_poses)".into(),
             ));
         }
-        if let Some(kind) = self
-            .unadapted_aux_poses
-            .iter()
-            .find(|k| !self.policy.aux_poses.contains(k))
-        {
-            return Err(LearnerError::Config(format!(
-                "unadapted_aux_poses names {kind:?}, which is not a head of policy.aux_poses ({:?})",
-                self.policy.aux_poses
-            )));
-        }
-        if let Some(kind) = self
-            .inner_aux_poses
-            .iter()
-            .find(|k| !self.policy.aux_poses.contains(k))
-        {
-            return Err(LearnerError::Config(format!(
-                "inner_aux_poses names {kind:?}, which is not a head of policy.aux_poses ({:?})",
-                self.policy.aux_poses
-            )));
-        }
+        self.check_pose_heads("unadapted_aux_poses", &self.unadapted_aux_poses)?;
+        self.check_pose_heads("inner_aux_poses", &self.inner_aux_poses)?;
         if u == 0.0 && !self.unadapted_aux_poses.is_empty() {
             return Err(LearnerError::Config(
                 "unadapted_aux_poses without unadapted_aux_weight (a weight above 0)".into(),

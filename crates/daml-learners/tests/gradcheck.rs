@@ -361,9 +361,9 @@ fn the_unadapted_pose_loss_weight_is_non_negative_and_needs_a_pose_head() {
     assert!(err.contains("aux_poses"), "{err}");
 }
 
-#[test]
-fn the_unadapted_pose_loss_supervises_only_the_heads_it_names() {
-    let device = Default::default();
+/// Two tasks with final and contact targets apart from each other and from zero, so each
+/// pose head's loss is its own.
+fn batch_with_both_poses(seed: u64) -> daml_core::MetaBatch {
     let shape = DummyBatchShape {
         tasks: 2,
         frames: 4,
@@ -374,13 +374,18 @@ fn the_unadapted_pose_loss_supervises_only_the_heads_it_names() {
         gripper: false,
         contact_pose: true,
     };
-    let mut batch = dummy_meta_batch_shaped(&shape, 31);
-    // Final and contact targets apart from each other and from zero, so each head's loss
-    // is its own.
+    let mut batch = dummy_meta_batch_shaped(&shape, seed);
     for (i, task) in batch.tasks.iter_mut().enumerate() {
         task.robot.final_pose = vec![0.3 + 0.1 * i as f32; 9];
         task.robot.contact_pose = Some(vec![-0.4 - 0.2 * i as f32; 9]);
     }
+    batch
+}
+
+#[test]
+fn the_unadapted_pose_loss_supervises_only_the_heads_it_names() {
+    let device = Default::default();
+    let batch = batch_with_both_poses(31);
     let gradients = |weight: f32, kinds: Vec<AuxPose>| {
         let mut config = DamlConfig {
             unadapted_aux_weight: weight,
@@ -442,20 +447,8 @@ fn the_unadapted_pose_heads_must_be_the_policy_s_and_need_a_weight() {
 #[test]
 fn the_inner_pose_term_uses_only_the_heads_inner_aux_poses_names() {
     let device = Default::default();
-    let shape = DummyBatchShape {
-        tasks: 2,
-        frames: 4,
-        height: 6,
-        width: 6,
-        state_dim: 2,
-        action_dim: 2,
-        gripper: false,
-        contact_pose: true,
-    };
-    let mut batch = dummy_meta_batch_shaped(&shape, 37);
-    for (i, task) in batch.tasks.iter_mut().enumerate() {
-        task.robot.final_pose = vec![0.3 + 0.1 * i as f32; 9];
-        task.robot.contact_pose = Some(vec![-0.4 - 0.2 * i as f32; 9]);
+    let mut batch = batch_with_both_poses(37);
+    for task in &mut batch.tasks {
         task.inner_actions = Some(task.robot.clone());
     }
     // The inner demos' contact poses moved: only a term that reads them can tell.
