@@ -133,11 +133,10 @@ pub struct DamlConfig {
     /// `policy.aux_poses`). A pose that does not depend on the task, such as
     /// pick-and-place's contact pose (the scene has one item), tells the inner step
     /// nothing about the task; `["final"]` keeps the term to the pose the demo shows.
-    /// (With both poses in pick-and-place's first curriculum stage, the adapted contact
-    /// head's lateral error was 2.8 cm against 1.6 cm without the term; with `["final"]`
-    /// the cell after stages 2 and 3 scored 11.1 % against 15.6 % with both, its contact
-    /// error 2.5 cm against 2.3: no gain measured. README, issue 9, thirty-fifth
-    /// session.) Not in the paper. Left out of the serialised config when empty, so
+    /// (In pick-and-place's first curriculum stage with a robot demo, `["final"]` scored
+    /// 22.2 % against a shuffled 4.4 %, where both poses scored 13.3 % against 13.3 %; the
+    /// cell after stages 2 and 3 scored 11.1 % against 15.6 % with both. README, issue 9,
+    /// thirty-fifth session.) Not in the paper. Left out of the serialised config when empty, so
     /// earlier cache keys stay valid; each kind must be one of `policy.aux_poses`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub inner_aux_poses: Vec<AuxPose>,
