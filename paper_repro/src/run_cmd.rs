@@ -144,6 +144,11 @@ pub struct EvalArgs {
     /// uses 7 with `--max-tasks 74`).
     #[arg(long, default_value_t = 1)]
     texture_draws: u32,
+    /// A diagnostic, not the paper's protocol: parameters the inner step leaves at theta,
+    /// comma-separated names or dotted prefixes (`conv.1,pose.contact`), on top of the
+    /// run's own `frozen_in_inner_step` (DAML runs only).
+    #[arg(long, value_delimiter = ',')]
+    frozen_in_inner_step: Vec<String>,
     /// Output folder (default RUN/eval).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -365,6 +370,7 @@ impl OnBackend for EvalArgs {
             domain: a.domain,
             background: a.background,
             texture_draws: a.texture_draws,
+            frozen_in_inner_step: a.frozen_in_inner_step.clone(),
             ..Default::default()
         };
         let learners = builtin_learners::<B>();

@@ -172,6 +172,17 @@ impl Default for DamlConfig {
 }
 
 impl DamlConfig {
+    /// Whether a state saved under `other` can be loaded under these options: every option
+    /// equal but the policy's `frozen_in_inner_step`, which changes what an inner step
+    /// updates, not what is stored ([`daml_nn::PolicyConfig::same_network`]).
+    pub fn same_learner(&self, other: &DamlConfig) -> bool {
+        self.policy.same_network(&other.policy)
+            && DamlConfig {
+                policy: other.policy.clone(),
+                ..self.clone()
+            } == *other
+    }
+
     /// Checks that every pose kind of the option `field` is a head of `policy.aux_poses`.
     fn check_pose_heads(&self, field: &str, kinds: &[AuxPose]) -> Result<(), LearnerError> {
         match kinds.iter().find(|k| !self.policy.aux_poses.contains(k)) {
@@ -1127,7 +1138,7 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
 
     fn load_state_json(&mut self, state: &serde_json::Value) -> daml_core::Result<()> {
         let state: DamlState = state_from_json(state, "checkpoint DAML state")?;
-        if state.config != self.config {
+        if !state.config.same_learner(&self.config) {
             return Err(CoreError::config(
                 "checkpoint DAML state",
                 "it was saved by a DAML learner with other options than this run's `daml` table",
@@ -1145,7 +1156,7 @@ impl<B: Backend, P: NestedPolicy<B> + 'static> MetaLearner for Daml<B, P> {
         take: WarmStartParts,
     ) -> daml_core::Result<()> {
         let source: DamlState = state_from_json(state, "warm-start DAML state")?;
-        if source.config.policy != self.config.policy {
+        if !source.config.policy.same_network(&self.config.policy) {
             return Err(CoreError::config(
                 "warm-start DAML state",
                 "it was saved by a DAML learner with other policy options than this run's \

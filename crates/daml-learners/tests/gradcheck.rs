@@ -524,3 +524,51 @@ fn pose_teacher_forcing_of_a_contact_pose_the_demos_lack_is_an_error_naming_it()
     let err = learner.meta_gradients(&batch).err().unwrap().to_string();
     assert!(err.contains("contact pose"), "{err}");
 }
+
+fn values(t: &Tensor<B, 2>) -> Vec<f64> {
+    t.to_data().to_vec::<f64>().unwrap()
+}
+
+#[test]
+fn a_parameter_left_out_of_the_inner_step_stays_at_theta_and_the_others_move_as_before() {
+    let device = Default::default();
+    let batch = dummy_meta_batch(2, 4, 6, 2, 2, 9);
+    let all = Daml::<B>::new(tiny_config("temporal", 1), &device).unwrap();
+    let mut config = tiny_config("temporal", 1);
+    config.policy.frozen_in_inner_step = vec!["conv".into(), "pose.final.weight".into()];
+    let frozen = Daml::<B>::new(config, &device).unwrap();
+    let theta = all.theta();
+    let (phi_all, phi_frozen) = (
+        all.adapt_batch(&batch).unwrap(),
+        frozen.adapt_batch(&batch).unwrap(),
+    );
+    let mut left_out = 0;
+    for (i, spec) in theta.specs().iter().enumerate() {
+        let kept = values(&phi_frozen.tensors()[i]);
+        let is_frozen = spec.name.starts_with("conv.") || spec.name == "pose.final.weight";
+        if is_frozen {
+            left_out += 1;
+            assert_eq!(kept, values(&theta.tensors()[i]), "{}", spec.name);
+            assert_ne!(
+                values(&phi_all.tensors()[i]),
+                kept,
+                "{} moves when adapted",
+                spec.name
+            );
+        } else {
+            let moved = values(&phi_all.tensors()[i]);
+            assert_eq!(moved.len(), kept.len(), "{}", spec.name);
+            for (a, b) in moved.iter().zip(&kept) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * (1.0 + a.abs()),
+                    "{}: {a} vs {b}",
+                    spec.name
+                );
+            }
+        }
+    }
+    assert_eq!(
+        left_out, 5,
+        "conv.0 and conv.1's weights and biases, pose.final.weight"
+    );
+}

@@ -136,6 +136,17 @@ pub struct PolicyConfig {
     /// made before the option existed stay valid.
     #[serde(skip_serializing_if = "AdaptedParams::is_all")]
     pub adapted_params: AdaptedParams,
+    /// Parameters the inner step leaves at theta, on top of `adapted_params`: each entry is
+    /// a parameter's name (`pose.contact.weight`) or a dotted prefix of names (`conv`
+    /// names `conv.0.weight`, `conv.1.bias`, ...; `pose.contact` both of that head's
+    /// tensors). Every entry must name at least one parameter the inner step would
+    /// otherwise update. Not in the paper. With one inner step, leaving a parameter out
+    /// changes no other parameter's update (each moves by its own gradient at theta), so a
+    /// trained run can be evaluated with a longer list to see what the left-out updates did.
+    /// Default empty (and then left out of the serialised config, so the cache keys of
+    /// earlier runs stay valid).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub frozen_in_inner_step: Vec<String>,
     /// The auxiliary pose heads read one attended point instead of every feature point
     /// (`pose.attention`, `[C]` logits starting at 0, adapted in the inner step): the point
     /// `sum_c softmax(l)_c (x_c, y_c)` of the (gated) feature points, through each pose
@@ -259,6 +270,7 @@ impl Default for PolicyConfig {
             feature_gate: false,
             soft_argmax_null: false,
             adapted_params: AdaptedParams::All,
+            frozen_in_inner_step: Vec::new(),
             pose_attention: false,
             pose_attention_holds_points: false,
             pose_template: false,
@@ -345,6 +357,17 @@ impl PolicyConfig {
                 )))
             }
         })
+    }
+
+    /// Whether `other` builds the same network and reads it the same way: every option
+    /// but [`PolicyConfig::frozen_in_inner_step`], which only changes what an inner step
+    /// updates, so theta trained with one list can be evaluated or trained on with another.
+    pub fn same_network(&self, other: &PolicyConfig) -> bool {
+        let unfrozen = |c: &PolicyConfig| PolicyConfig {
+            frozen_in_inner_step: Vec::new(),
+            ..c.clone()
+        };
+        unfrozen(self) == unfrozen(other)
     }
 
     /// Checks sizes; the error says which field is wrong.

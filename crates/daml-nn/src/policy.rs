@@ -164,6 +164,38 @@ impl SpecList {
     }
 }
 
+/// Marks the parameters that `frozen` names ([`PolicyConfig::frozen_in_inner_step`]) as
+/// not adapted; an entry that names no adapted parameter is an error listing the ones it
+/// could name.
+fn freeze_in_inner_step(specs: &mut [ParamSpec], frozen: &[String]) -> Result<(), NnError> {
+    for entry in frozen {
+        let names = |spec: &ParamSpec| {
+            spec.name == *entry
+                || spec
+                    .name
+                    .strip_prefix(entry.as_str())
+                    .is_some_and(|rest| rest.starts_with('.'))
+        };
+        let mut matched = false;
+        for spec in specs.iter_mut().filter(|spec| spec.adapt && names(spec)) {
+            spec.adapt = false;
+            matched = true;
+        }
+        if !matched {
+            let adapted: Vec<&str> = specs
+                .iter()
+                .filter(|spec| spec.adapt)
+                .map(|spec| spec.name.as_str())
+                .collect();
+            return Err(NnError::Config(format!(
+                "frozen_in_inner_step: '{entry}' names no parameter the inner step updates (those are: {})",
+                adapted.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl ConvPolicy {
     /// Builds the policy from a validated config.
     pub fn new(config: PolicyConfig) -> Result<Self, NnError> {
@@ -276,6 +308,7 @@ impl ConvPolicy {
                 spec.adapt = Some(i) == adapted;
             }
         }
+        freeze_in_inner_step(&mut s.0, &config.frozen_in_inner_step)?;
         Ok(ConvPolicy {
             config,
             specs: s.0.into(),

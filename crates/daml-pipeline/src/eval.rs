@@ -135,6 +135,15 @@ pub struct EvalConfig {
     /// default, so earlier cells' fingerprints stay valid.
     #[serde(skip_serializing_if = "is_one")]
     pub texture_draws: u32,
+    /// Parameters the inner step leaves at theta in this evaluation, on top of the run's
+    /// own `daml.policy.frozen_in_inner_step` (names or dotted prefixes, as there; DAML runs
+    /// only; default empty). With one inner step each parameter moves by its own gradient
+    /// at theta, so this shows what the left-out updates did to the trained policy: the
+    /// conditions' episodes without them, every other update unchanged. A diagnostic, not
+    /// the paper's protocol. Left out of the serialised settings when empty, so earlier
+    /// cells' fingerprints stay valid.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frozen_in_inner_step: Vec<String>,
 }
 
 fn is_one(v: &u32) -> bool {
@@ -193,6 +202,7 @@ impl Default for EvalConfig {
             pose_control: PoseProtocol::default(),
             reach_final_pose: false,
             texture_draws: 1,
+            frozen_in_inner_step: Vec::new(),
         }
     }
 }
@@ -1022,6 +1032,27 @@ fn write_rollout(
     Ok(name)
 }
 
+/// Adds `frozen` ([`EvalConfig::frozen_in_inner_step`]) to the checkpoint's policy options;
+/// the policy built from them then checks the names.
+fn freeze_in_inner_step(ckpt: &mut Checkpoint, frozen: &[String]) -> Result<()> {
+    if frozen.is_empty() {
+        return Ok(());
+    }
+    if ckpt.config.learner != "daml" {
+        return Err(PipelineError::Config(format!(
+            "frozen_in_inner_step: only a DAML run's inner step updates parameters (this run's learner is '{}')",
+            ckpt.config.learner
+        )));
+    }
+    let list = &mut ckpt.config.daml.policy.frozen_in_inner_step;
+    for name in frozen {
+        if !list.contains(name) {
+            list.push(name.clone());
+        }
+    }
+    Ok(())
+}
+
 /// Evaluates the run in `run_dir` on the held-out objects of its scene and writes
 /// `summary.json`, `episodes.json` and GIFs into `out_dir` (default `RUN_DIR/eval`).
 ///
@@ -1070,7 +1101,8 @@ pub fn evaluate<B: PatchBackend>(
             )))
         }
     };
-    let ckpt: Checkpoint = read_checkpoint(&ckpt_path)?;
+    let mut ckpt: Checkpoint = read_checkpoint(&ckpt_path)?;
+    freeze_in_inner_step(&mut ckpt, &config.frozen_in_inner_step)?;
     let info: RunInfoView = read_json(&run_dir.join("config.json"))?;
     let manifest = Manifest::read(&info.data_dir)?;
     let scene = SceneKind::parse(&manifest.scene)?;

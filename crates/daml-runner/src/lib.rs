@@ -547,7 +547,13 @@ impl<E: Experiment> ExperimentConfig<E> {
         let after = if stages.is_empty() {
             String::new()
         } else {
-            let keys: Vec<&str> = stages.iter().map(|s| s.key.as_str()).collect();
+            // Stages of different scenes may share a key: each key is named once.
+            let mut keys: Vec<&str> = Vec::new();
+            for stage in &stages {
+                if !keys.contains(&stage.key.as_str()) {
+                    keys.push(&stage.key);
+                }
+            }
             format!(", after stages {}", keys.join(", "))
         };
         self.rows.push(RowConfig {
@@ -1378,6 +1384,13 @@ mod tests {
             })
             .collect();
         assert_eq!(mil, [("placing", 7, 2), ("pushing", 9, 2)]);
+        let temporal = ExperimentConfig::<Toy>::parse(&per_scene, "s.toml")
+            .unwrap()
+            .with_loss("temporal");
+        assert_eq!(
+            temporal.rows[0].label,
+            "DAML, temporal loss, after stages mil, robot-video"
+        );
         let e = ExperimentConfig::<Toy>::parse(
             &per_scene.replace("scenes = [\"pushing\"]\nloss", "loss"),
             "s.toml",

@@ -134,4 +134,60 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
         .map(strip)
         .collect();
     assert_eq!(alone_episodes, adapted);
+
+    // With every parameter left out of the inner step, the adapted policy is theta: its
+    // episodes are the unadapted condition's, bit for bit.
+    let ckpt: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("best.json")).unwrap()).unwrap();
+    let policy: daml_nn::PolicyConfig =
+        serde_json::from_value(ckpt["config"]["daml"]["policy"].clone()).unwrap();
+    let adapted_names: Vec<String> = daml_nn::ConvPolicy::new(policy)
+        .unwrap()
+        .specs()
+        .iter()
+        .filter(|s| s.adapt)
+        .map(|s| s.name.clone())
+        .collect();
+    assert!(adapted_names.len() > 2, "{adapted_names:?}");
+    let frozen_eval = |frozen: Vec<String>, dir: &str| {
+        let config = daml_pipeline::EvalConfig {
+            frozen_in_inner_step: frozen,
+            ..eval.clone()
+        };
+        evaluate(
+            &run,
+            &config,
+            Some(&out.path().join(dir)),
+            false,
+            &daml_pipeline::builtin_learners::<daml_pipeline::CpuBackend>(),
+            &daml_losses::builtin_losses::<daml_pipeline::CpuBackend>(),
+            &Default::default(),
+        )
+    };
+    frozen_eval(adapted_names, "eval-frozen").unwrap();
+    let frozen_episodes: Vec<EpisodeResult> = serde_json::from_slice(
+        &std::fs::read(out.path().join("eval-frozen/episodes.json")).unwrap(),
+    )
+    .unwrap();
+    let as_unadapted = |e: &EpisodeResult| EpisodeResult {
+        condition: Condition::Unadapted,
+        demonstrator: "none".into(),
+        ..strip(e)
+    };
+    let unadapted: Vec<EpisodeResult> = episodes
+        .iter()
+        .filter(|e| e.condition == Condition::Unadapted)
+        .map(strip)
+        .collect();
+    let frozen_adapted: Vec<EpisodeResult> = frozen_episodes.iter().map(as_unadapted).collect();
+    assert_eq!(frozen_adapted, unadapted);
+    // A name that is no parameter of the policy is refused, naming it.
+    let e = frozen_eval(vec!["fc.99".into()], "eval-bad")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("frozen_in_inner_step") && e.contains("fc.99"),
+        "{e}"
+    );
+    assert!(!out.path().join("eval-bad").exists());
 }

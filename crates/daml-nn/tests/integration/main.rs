@@ -11,6 +11,7 @@
 
 mod aux_poses;
 mod feature_gate;
+mod frozen_in_inner_step;
 mod given_poses;
 mod pose_attention;
 mod pose_template;
