@@ -1,34 +1,20 @@
 //! `frozen_in_inner_step`: parameters the inner step leaves at theta, named by name or by
 //! dotted prefix.
 
-use crate::support::adapted_names;
+use crate::support::{adapted_names, pose_head_policy};
 use daml_core::AuxPose;
-use daml_nn::{ConvLayerConfig, ConvPolicy, NnError, PolicyConfig};
+use daml_nn::{AdaptedParams, ConvLayerConfig, ConvPolicy, NnError, PolicyConfig};
 
 fn policy(frozen: &[&str]) -> Result<ConvPolicy, NnError> {
+    let layer = ConvLayerConfig {
+        filters: 3,
+        kernel: 3,
+        stride: 1,
+    };
     ConvPolicy::new(PolicyConfig {
-        image_height: 8,
-        image_width: 8,
-        conv: vec![
-            ConvLayerConfig {
-                filters: 3,
-                kernel: 3,
-                stride: 1,
-            },
-            ConvLayerConfig {
-                filters: 3,
-                kernel: 3,
-                stride: 1,
-            },
-        ],
-        hidden: vec![4],
-        action_dim: 2,
-        state_dim: 2,
-        bias_transform_dim: 0,
         aux_poses: vec![AuxPose::Final, AuxPose::Contact],
-        pose_dim: 3,
         frozen_in_inner_step: frozen.iter().map(|s| s.to_string()).collect(),
-        ..Default::default()
+        ..pose_head_policy(vec![layer; 2], AdaptedParams::All)
     })
 }
 
