@@ -142,6 +142,17 @@ pub struct DamlConfig {
     pub inner_aux_poses: Vec<AuxPose>,
 }
 
+/// `targets` with only the poses of the heads `kinds` names; an empty list names every
+/// head (the default of [`DamlConfig::inner_aux_poses`] and
+/// [`DamlConfig::unadapted_aux_poses`]).
+fn poses_of_heads<B: Backend>(targets: Targets<B>, kinds: &[AuxPose]) -> Targets<B> {
+    if kinds.is_empty() {
+        targets
+    } else {
+        targets.with_poses_of(kinds)
+    }
+}
+
 fn is_one(v: &usize) -> bool {
     *v == 1
 }
@@ -661,11 +672,7 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
     /// An inner robot demo's targets with only the poses of
     /// [`DamlConfig::inner_aux_poses`] (all of them when it is empty).
     fn inner_targets<BB: Backend>(&self, targets: Targets<BB>) -> Targets<BB> {
-        let kinds = &self.config.inner_aux_poses;
-        if kinds.is_empty() {
-            return targets;
-        }
-        targets.with_poses_of(kinds)
+        poses_of_heads(targets, &self.config.inner_aux_poses)
     }
 
     /// Whether the current meta-training step teaches the action layers with the true
@@ -725,13 +732,8 @@ impl<B: Backend, P: NestedPolicy<B>> Daml<B, P> {
         } else {
             self.policy.forward(theta, obs)
         };
-        let kinds = &self.config.unadapted_aux_poses;
-        if kinds.is_empty() {
-            return self.policy.auxiliary_loss(&out, targets).mean();
-        }
-        self.policy
-            .auxiliary_loss(&out, &targets.with_poses_of(kinds))
-            .mean()
+        let targets = poses_of_heads(targets.clone(), &self.config.unadapted_aux_poses);
+        self.policy.auxiliary_loss(&out, &targets).mean()
     }
 
     fn check_batch(&self, batch: &MetaBatch) -> daml_core::Result<()> {

@@ -1369,10 +1369,8 @@ mod tests {
                  train = { iterations = 9, sampler = { inner = \"robot\" } }\n\n\
                  [[rows.stages]]\nkey = \"robot-video\"",
             );
-        let plans = ExperimentConfig::<Toy>::parse(&per_scene, "s.toml")
-            .unwrap()
-            .plan("s.toml")
-            .unwrap();
+        let per_scene_config = ExperimentConfig::<Toy>::parse(&per_scene, "s.toml").unwrap();
+        let plans = per_scene_config.plan("s.toml").unwrap();
         let mil: Vec<(&str, u64, usize)> = plans
             .iter()
             .map(|p| {
@@ -1384,9 +1382,7 @@ mod tests {
             })
             .collect();
         assert_eq!(mil, [("placing", 7, 2), ("pushing", 9, 2)]);
-        let temporal = ExperimentConfig::<Toy>::parse(&per_scene, "s.toml")
-            .unwrap()
-            .with_loss("temporal");
+        let temporal = per_scene_config.with_loss("temporal");
         assert_eq!(
             temporal.rows[0].label,
             "DAML, temporal loss, after stages mil, robot-video"

@@ -109,17 +109,24 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
     let mut eval = cell.eval.as_ref().unwrap().config.clone();
     eval.controls = false;
     eval.gifs = 0;
+    // `eval` with these parameters also left out of the inner step, into `out/dir`.
+    let eval_frozen = |frozen: Vec<String>, dir: &str| {
+        let config = daml_pipeline::EvalConfig {
+            frozen_in_inner_step: frozen,
+            ..eval.clone()
+        };
+        evaluate(
+            &run,
+            &config,
+            Some(&out.path().join(dir)),
+            false,
+            &daml_pipeline::builtin_learners::<daml_pipeline::CpuBackend>(),
+            &daml_losses::builtin_losses::<daml_pipeline::CpuBackend>(),
+            &Default::default(),
+        )
+    };
     let alone_dir = out.path().join("eval-alone");
-    let alone = evaluate(
-        &run,
-        &eval,
-        Some(&alone_dir),
-        false,
-        &daml_pipeline::builtin_learners::<daml_pipeline::CpuBackend>(),
-        &daml_losses::builtin_losses::<daml_pipeline::CpuBackend>(),
-        &Default::default(),
-    )
-    .unwrap();
+    let alone = eval_frozen(Vec::new(), "eval-alone").unwrap();
     assert_eq!(alone.controls.keys().collect::<Vec<_>>(), ["adapted"]);
     assert_eq!(alone.counts, summary.counts);
     let alone_episodes: Vec<EpisodeResult> =
@@ -149,22 +156,7 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
         .map(|s| s.name.clone())
         .collect();
     assert!(adapted_names.len() > 2, "{adapted_names:?}");
-    let frozen_eval = |frozen: Vec<String>, dir: &str| {
-        let config = daml_pipeline::EvalConfig {
-            frozen_in_inner_step: frozen,
-            ..eval.clone()
-        };
-        evaluate(
-            &run,
-            &config,
-            Some(&out.path().join(dir)),
-            false,
-            &daml_pipeline::builtin_learners::<daml_pipeline::CpuBackend>(),
-            &daml_losses::builtin_losses::<daml_pipeline::CpuBackend>(),
-            &Default::default(),
-        )
-    };
-    frozen_eval(adapted_names, "eval-frozen").unwrap();
+    eval_frozen(adapted_names, "eval-frozen").unwrap();
     let frozen_episodes: Vec<EpisodeResult> = serde_json::from_slice(
         &std::fs::read(out.path().join("eval-frozen/episodes.json")).unwrap(),
     )
@@ -182,7 +174,7 @@ fn smoke_eval_writes_every_condition_with_paired_seeds() {
     let frozen_adapted: Vec<EpisodeResult> = frozen_episodes.iter().map(as_unadapted).collect();
     assert_eq!(frozen_adapted, unadapted);
     // A name that is no parameter of the policy is refused, naming it.
-    let e = frozen_eval(vec!["fc.99".into()], "eval-bad")
+    let e = eval_frozen(vec!["fc.99".into()], "eval-bad")
         .unwrap_err()
         .to_string();
     assert!(
