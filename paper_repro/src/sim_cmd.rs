@@ -86,6 +86,10 @@ struct ExpertArgs {
     /// Domain for human demonstrators: human (same view) or human-other-room[:N].
     #[arg(long)]
     domain: Option<String>,
+    /// Gaussian noise (m/s, per axis) on the velocity a robot expert executes, as a dataset
+    /// with `[data] expert_noise` records it (default 0; human demonstrators ignore it).
+    #[arg(long, default_value_t = 0.0)]
+    expert_noise: f64,
 }
 
 fn object_set(scene: SceneKind, robot: &str) -> ObjectSet {
@@ -185,7 +189,13 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
         );
     }
     let robot = robot_actor(&a.common)?;
-    let config = config(&a.common);
+    let config = SimConfig {
+        expert_noise: a.expert_noise,
+        ..config(&a.common)
+    };
+    config
+        .validate()
+        .with_context(|| format!("--expert-noise {}", a.expert_noise))?;
     let pool = demonstrator_pool(split);
     let mut counts = OutcomeCounts::default();
     let start = std::time::Instant::now();
@@ -211,6 +221,7 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
             "demonstrator": a.demonstrator,
             "domain": domain.name(),
             "split": a.common.split,
+            "expert_noise": a.expert_noise,
             "episodes": counts.episodes,
             "success_rate": counts.success_rate(),
             "success": counts.success,

@@ -6,6 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::actor::ActorKind;
 use crate::config::SimConfig;
 use crate::demonstrators::demonstrator;
 use crate::domain::Domain;
@@ -90,12 +91,17 @@ pub fn rollout(
 }
 
 /// Runs the scripted expert of the world's actor to the end without rendering (fast), and
-/// returns the outcome.
+/// returns the outcome. A teleoperating robot executes [`SimConfig::expert_noise`] as a
+/// recorded demo does, so the outcome split measures the demos a noisy dataset keeps.
 pub fn run_expert(world: &mut World) -> Result<Outcome> {
     let mut expert = Expert::for_world(world);
+    let mut noise = match world.actor.kind {
+        ActorKind::Robot(_) => ExpertNoise::for_world(world, RobotDemoKind::Teleoperated),
+        _ => ExpertNoise::none(),
+    };
     let total = world.episode_steps();
     while world.steps() < total {
-        step_expert(world, &mut expert)?;
+        step_expert_with_noise(world, &mut expert, noise.draw())?;
     }
     Ok(world.outcome())
 }
@@ -166,6 +172,14 @@ impl ExpertNoise {
             rng
         });
         ExpertNoise { std, rng }
+    }
+
+    /// No noise.
+    fn none() -> Self {
+        ExpertNoise {
+            std: 0.0,
+            rng: None,
+        }
     }
 
     /// Three standard normal draws (Box-Muller) times the deviation; none without noise.

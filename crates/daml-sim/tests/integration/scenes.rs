@@ -407,6 +407,24 @@ fn expert_noise_perturbs_the_recorded_path_and_is_seeded() {
 }
 
 #[test]
+fn run_expert_executes_the_noise_a_recording_does() {
+    let task = sample_task(SceneKind::PickPlace, ObjectSet::PickPlace, Split::Train, 7).unwrap();
+    let config = SimConfig {
+        expert_noise: 0.05,
+        ..SimConfig::default()
+    };
+    let end_of_run = |config: &SimConfig| {
+        let mut world = World::new(&task, Domain::Robot, robot(), config, 7).unwrap();
+        run_expert(&mut world).unwrap();
+        world.gripper_points().unwrap()
+    };
+    let (recorded, _) =
+        record_robot_demo(&task, "pr2", RobotDemoKind::Teleoperated, &config, 7).unwrap();
+    assert_eq!(end_of_run(&config).to_vec(), recorded.final_pose);
+    assert_ne!(end_of_run(&SimConfig::default()), end_of_run(&config));
+}
+
+#[test]
 fn other_room_domain_changes_camera_background_and_light() {
     let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 1).unwrap();
     let config = SimConfig::default();
