@@ -90,6 +90,10 @@ struct ExpertArgs {
     /// with `[data] expert_noise` records it (default 0; human demonstrators ignore it).
     #[arg(long, default_value_t = 0.0)]
     expert_noise: f64,
+    /// Apply that noise only in the expert's first N task phases (`[data]
+    /// expert_noise_phases`; default every phase).
+    #[arg(long)]
+    expert_noise_phases: Option<usize>,
 }
 
 fn object_set(scene: SceneKind, robot: &str) -> ObjectSet {
@@ -191,6 +195,7 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
     let robot = robot_actor(&a.common)?;
     let config = SimConfig {
         expert_noise: a.expert_noise,
+        expert_noise_phases: a.expert_noise_phases,
         ..config(&a.common)
     };
     config
@@ -222,6 +227,7 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
             "domain": domain.name(),
             "split": a.common.split,
             "expert_noise": a.expert_noise,
+            "expert_noise_phases": a.expert_noise_phases,
             "episodes": counts.episodes,
             "success_rate": counts.success_rate(),
             "success": counts.success,

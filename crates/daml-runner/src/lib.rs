@@ -146,6 +146,11 @@ pub struct DataConfig {
     /// valid.
     #[serde(skip_serializing_if = "daml_core::is_default")]
     pub expert_noise: f64,
+    /// The expert's first task phases in which that noise applies (default `None`: every
+    /// phase; see [`SimConfig::expert_noise_phases`]). Left out of the serialised settings
+    /// when `None`, so earlier dataset hashes stay valid.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expert_noise_phases: Option<usize>,
 }
 
 /// The robot of [`DataConfig::default`].
@@ -169,6 +174,7 @@ impl Default for DataConfig {
             training_tasks: TrainingTasks::PerTarget,
             robot: DEFAULT_ROBOT.into(),
             expert_noise: 0.0,
+            expert_noise_phases: None,
         }
     }
 }
@@ -886,6 +892,7 @@ pub fn ensure_dataset(
                 height: data.height,
             },
             expert_noise: data.expert_noise,
+            expert_noise_phases: data.expert_noise_phases,
             ..SimConfig::default()
         },
         human_domains: Some(data.human_domains.clone()),

@@ -38,6 +38,13 @@ pub struct SimConfig {
     /// Joint-velocity scenes (sim-push) and human demos ignore it.
     #[serde(skip_serializing_if = "daml_core::is_default")]
     pub expert_noise: f64,
+    /// The task phases (see [`crate::SceneExpert::phase`]) in which [`Self::expert_noise`]
+    /// applies: `Some(n)`, only while the expert is in one of its first `n` phases, so the
+    /// later ones (in pick-and-place the descent to the item and the close, whose 6 mm
+    /// tolerance noise delays) stay clean. Default `None`: every phase. Left out of the
+    /// serialised settings when `None`, so earlier dataset keys stay valid.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expert_noise_phases: Option<usize>,
 }
 
 impl Default for SimConfig {
@@ -52,6 +59,7 @@ impl Default for SimConfig {
             damping: 0.02,
             lighting_noise: 0.3,
             expert_noise: 0.0,
+            expert_noise_phases: None,
         }
     }
 }
@@ -87,6 +95,11 @@ impl SimConfig {
                 "lighting_noise {} outside [0, 1]",
                 self.lighting_noise
             ));
+        }
+        if self.expert_noise_phases == Some(0) {
+            return bad(
+                "expert_noise_phases 0 leaves no phase noisy (set expert_noise = 0)".into(),
+            );
         }
         if !(self.expert_noise >= 0.0 && self.expert_noise <= self.max_linear_speed) {
             return bad(format!(

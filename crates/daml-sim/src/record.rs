@@ -101,7 +101,8 @@ pub fn run_expert(world: &mut World) -> Result<Outcome> {
     };
     let total = world.episode_steps();
     while world.steps() < total {
-        step_expert_with_noise(world, &mut expert, noise.draw())?;
+        let step_noise = noise.draw(expert.phase());
+        step_expert_with_noise(world, &mut expert, step_noise)?;
     }
     Ok(world.outcome())
 }
@@ -157,6 +158,7 @@ fn step_expert_with_noise(
 /// episode: none for a kinesthetic demo, a joint-velocity scene or a zero setting.
 struct ExpertNoise {
     std: f64,
+    phases: Option<usize>,
     rng: Option<ChaCha8Rng>,
 }
 
@@ -171,30 +173,35 @@ impl ExpertNoise {
             rng.set_stream(NOISE_STREAM);
             rng
         });
-        ExpertNoise { std, rng }
+        ExpertNoise {
+            std,
+            phases: world.config().expert_noise_phases,
+            rng,
+        }
     }
 
     /// No noise.
     fn none() -> Self {
         ExpertNoise {
             std: 0.0,
+            phases: None,
             rng: None,
         }
     }
 
-    /// Three standard normal draws (Box-Muller) times the deviation; none without noise.
-    fn draw(&mut self) -> Option<[f64; 3]> {
+    /// Three standard normal draws (Box-Muller) times the deviation while the expert is in
+    /// `phase`; none without noise or in a phase the noise spares (drawn all the same, so a
+    /// step's noise does not depend on the phases before it).
+    fn draw(&mut self, phase: usize) -> Option<[f64; 3]> {
+        let noisy = self.phases.is_none_or(|n| phase < n);
         let rng = self.rng.as_mut()?;
         let mut normal = || {
             let u: f64 = 1.0 - rng.random::<f64>();
             let v: f64 = rng.random::<f64>();
             (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
         };
-        Some([
-            normal() * self.std,
-            normal() * self.std,
-            normal() * self.std,
-        ])
+        let draws = [normal(), normal(), normal()];
+        noisy.then(|| draws.map(|x| x * self.std))
     }
 }
 
@@ -278,7 +285,8 @@ pub fn record_robot_demo_in(
             dep.extend_from_slice(d);
         }
         states.extend_from_slice(&obs.state);
-        let action = step_expert_with_noise(world, &mut expert, noise.draw())?;
+        let step_noise = noise.draw(expert.phase());
+        let action = step_expert_with_noise(world, &mut expert, step_noise)?;
         match kind {
             RobotDemoKind::Teleoperated => actions.extend_from_slice(&action.command),
             RobotDemoKind::Kinesthetic => actions.extend_from_slice(&world.gripper_points()?),

@@ -425,6 +425,39 @@ fn run_expert_executes_the_noise_a_recording_does() {
 }
 
 #[test]
+fn expert_noise_phases_keeps_the_noise_to_the_first_phases() {
+    let task = sample_task(SceneKind::PickPlace, ObjectSet::PickPlace, Split::Train, 3).unwrap();
+    let record = |phases: Option<usize>| {
+        let config = SimConfig {
+            expert_noise: 0.1,
+            expert_noise_phases: phases,
+            ..SimConfig::default()
+        };
+        record_robot_demo(&task, "pr2", RobotDemoKind::Teleoperated, &config, 3).unwrap()
+    };
+    let (everywhere, _) = record(None);
+    let (approach, outcome) = record(Some(1));
+    assert!(outcome.success(), "{outcome:?}");
+    // The approach to above the item (phase 0) takes more than five steps and draws the
+    // same noise; the clean descent and close then take another path.
+    for t in 0..5 {
+        assert_eq!(everywhere.states.row(t), approach.states.row(t), "step {t}");
+    }
+    assert_ne!(everywhere.states, approach.states);
+    let first_close = |d: &daml_core::RobotDemo| d.gripper.iter().position(|&g| g > 0.5);
+    assert_ne!(first_close(&everywhere), first_close(&approach));
+    let none = SimConfig {
+        expert_noise: 0.1,
+        expert_noise_phases: Some(0),
+        ..SimConfig::default()
+    };
+    let err = none.validate().unwrap_err().to_string();
+    assert!(err.contains("expert_noise_phases"), "{err}");
+    let json = serde_json::to_string(&SimConfig::default()).unwrap();
+    assert!(!json.contains("expert_noise_phases"), "{json}");
+}
+
+#[test]
 fn other_room_domain_changes_camera_background_and_light() {
     let task = sample_task(SceneKind::Pushing, ObjectSet::Pushing, Split::Train, 1).unwrap();
     let config = SimConfig::default();
