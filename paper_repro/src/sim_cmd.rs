@@ -200,7 +200,7 @@ fn expert(a: ExpertArgs) -> anyhow::Result<()> {
     };
     config
         .validate()
-        .with_context(|| format!("--expert-noise {}", a.expert_noise))?;
+        .context("--expert-noise, --expert-noise-phases")?;
     let pool = demonstrator_pool(split);
     let mut counts = OutcomeCounts::default();
     let start = std::time::Instant::now();

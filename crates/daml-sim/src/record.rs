@@ -95,10 +95,7 @@ pub fn rollout(
 /// recorded demo does, so the outcome split measures the demos a noisy dataset keeps.
 pub fn run_expert(world: &mut World) -> Result<Outcome> {
     let mut expert = Expert::for_world(world);
-    let mut noise = match world.actor.kind {
-        ActorKind::Robot(_) => ExpertNoise::for_world(world, RobotDemoKind::Teleoperated),
-        _ => ExpertNoise::none(),
-    };
+    let mut noise = ExpertNoise::for_world(world);
     let total = world.episode_steps();
     while world.steps() < total {
         let step_noise = noise.draw(expert.phase());
@@ -155,7 +152,8 @@ fn step_expert_with_noise(
 }
 
 /// The Gaussian velocity noise of a recording ([`SimConfig::expert_noise`]), seeded by the
-/// episode: none for a kinesthetic demo, a joint-velocity scene or a zero setting.
+/// episode: only for a robot driven by twists (a teleoperated demo), none for a human, a
+/// kinesthetic demo, a joint-velocity scene or a zero setting.
 struct ExpertNoise {
     std: f64,
     phases: Option<usize>,
@@ -163,10 +161,10 @@ struct ExpertNoise {
 }
 
 impl ExpertNoise {
-    fn for_world(world: &World, kind: RobotDemoKind) -> Self {
+    fn for_world(world: &World) -> Self {
         let std = world.config().expert_noise;
         let applies = std > 0.0
-            && kind == RobotDemoKind::Teleoperated
+            && matches!(world.actor.kind, ActorKind::Robot(_))
             && world.scene.control() != Control::JointVelocities;
         let rng = applies.then(|| {
             let mut rng = ChaCha8Rng::seed_from_u64(world.seed());
@@ -177,15 +175,6 @@ impl ExpertNoise {
             std,
             phases: world.config().expert_noise_phases,
             rng,
-        }
-    }
-
-    /// No noise.
-    fn none() -> Self {
-        ExpertNoise {
-            std: 0.0,
-            phases: None,
-            rng: None,
         }
     }
 
@@ -272,7 +261,7 @@ pub fn record_robot_demo_in(
     robot: &str,
 ) -> Result<(RobotDemo, Outcome)> {
     let mut expert = Expert::for_world(world);
-    let mut noise = ExpertNoise::for_world(world, kind);
+    let mut noise = ExpertNoise::for_world(world);
     let total = world.episode_steps();
     let res = world.config().resolution;
     let depth = world.scene().has_depth();
