@@ -186,10 +186,11 @@ impl TrainConfig {
             }
         }
         self.rollouts.validate(self.val_every)?;
-        if self.select_by == ModelSelection::Rollouts && self.rollouts.every == 0 {
-            return Err(PipelineError::Config(
-                "select_by = \"rollouts\" needs closed-loop validation: set rollouts.every".into(),
-            ));
+        if self.select_by.needs_rollouts() && self.rollouts.every == 0 {
+            return Err(PipelineError::Config(format!(
+                "select_by = {:?} needs closed-loop validation: set rollouts.every",
+                self.select_by.name()
+            )));
         }
         if self.learner == DAML {
             self.daml.validate()?;
@@ -411,6 +412,10 @@ pub struct BestModel {
     /// Its closed-loop validation success rate, where measured ([`RolloutValidation`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rollout_success: Option<f64>,
+    /// Its shuffled control's closed-loop success rate (adapted on the mirrored task's
+    /// demo), where measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout_shuffled_success: Option<f64>,
 }
 
 impl BestModel {
@@ -422,6 +427,18 @@ impl BestModel {
         let threshold = 0.5 + 2.0 * (0.25 / n.max(1.0)).sqrt();
         Some(if a > threshold { a } else { 0.5 })
     }
+
+    /// How much more often the adapted policy succeeded in closed-loop validation than its
+    /// shuffled control, where both were measured: the success the video itself brings.
+    pub fn rollout_margin(&self) -> Option<f64> {
+        Some(self.rollout_success? - self.rollout_shuffled_success?)
+    }
+}
+
+/// Orders two measured rates, `None` where they are equal up to rounding (rates are
+/// counts over the same number of episodes, so a difference below 1e-9 is a tie).
+fn strictly(candidate: f64, best: f64) -> Option<bool> {
+    ((candidate - best).abs() > 1e-9).then_some(candidate > best)
 }
 
 /// How the model kept in `best.json` is chosen among the validated ones.
@@ -441,28 +458,70 @@ pub enum ModelSelection {
     /// in closed loop is preferred to one that was not, and ties are decided by the lower
     /// validation meta-loss.
     Rollouts,
+    /// Highest closed-loop validation success *above its shuffled control*
+    /// ([`BestModel::rollout_margin`]): the model whose success the video brings, not one
+    /// that succeeds as often after the mirrored task's demo. Ties are decided by the
+    /// lower validation meta-loss; a model validated in closed loop is preferred to one
+    /// that was not, and between checkpoints without the shuffled rate the success decides
+    /// (fortieth session: on seed 1 of the cpu preset's pick-and-place curriculum,
+    /// `rollouts` kept a stage-1 model at 11.1 % against its shuffled 5.6 % over one at
+    /// 5.6 % against 0 % with a lower loss).
+    RolloutMargin,
 }
 
 impl ModelSelection {
     /// Whether `candidate` should replace `best`.
     pub fn prefers(self, candidate: &BestModel, best: &BestModel) -> bool {
         let by_loss = candidate.val_loss < best.val_loss;
-        if self == ModelSelection::Rollouts {
-            return match (candidate.rollout_success, best.rollout_success) {
+        let by_success = || match (candidate.rollout_success, best.rollout_success) {
+            (Some(c), Some(b)) => strictly(c, b),
+            (Some(_), None) => Some(true),
+            (None, Some(_)) => Some(false),
+            (None, None) => None,
+        };
+        match self {
+            ModelSelection::Loss => by_loss,
+            ModelSelection::Identification => match (
+                candidate.significant_accuracy(),
+                best.significant_accuracy(),
+            ) {
                 (Some(c), Some(b)) if c != b => c > b,
-                (Some(_), None) => true,
-                (None, Some(_)) => false,
                 _ => by_loss,
-            };
+            },
+            ModelSelection::Rollouts => by_success().unwrap_or(by_loss),
+            ModelSelection::RolloutMargin => {
+                let by_margin = match (candidate.rollout_margin(), best.rollout_margin()) {
+                    (Some(c), Some(b)) => strictly(c, b),
+                    (Some(_), None) => Some(true),
+                    (None, Some(_)) => Some(false),
+                    (None, None) => None,
+                };
+                let measured = |m: &BestModel| m.rollout_margin().is_some();
+                match by_margin {
+                    Some(better) => better,
+                    None if measured(candidate) || measured(best) => by_loss,
+                    None => by_success().unwrap_or(by_loss),
+                }
+            }
         }
-        match (
+    }
+
+    /// The rule's name in a config (`select_by`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelSelection::Loss => "loss",
+            ModelSelection::Identification => "identification",
+            ModelSelection::Rollouts => "rollouts",
+            ModelSelection::RolloutMargin => "rollout_margin",
+        }
+    }
+
+    /// Whether the rule needs closed-loop validation (`rollouts.every`).
+    pub fn needs_rollouts(self) -> bool {
+        matches!(
             self,
-            candidate.significant_accuracy(),
-            best.significant_accuracy(),
-        ) {
-            (ModelSelection::Identification, Some(c), Some(b)) if c != b => c > b,
-            _ => by_loss,
-        }
+            ModelSelection::Rollouts | ModelSelection::RolloutMargin
+        )
     }
 }
 
@@ -1169,6 +1228,7 @@ pub fn train<B: PatchBackend>(
                 id_accuracy: v.id.map(|i| i.accuracy),
                 id_tasks: v.id.map(|i| i.tasks),
                 rollout_success: None,
+                rollout_shuffled_success: None,
             });
             save(&*learner, 0, best, &best_path)?;
         }
@@ -1254,6 +1314,7 @@ pub fn train<B: PatchBackend>(
                     id_accuracy: v.id.map(|i| i.accuracy),
                     id_tasks: v.id.map(|i| i.tasks),
                     rollout_success: rollouts.map(|r| r.success_rate),
+                    rollout_shuffled_success: rollouts.map(|r| r.shuffled_success_rate),
                 };
                 if best.is_none_or(|b| config.select_by.prefers(&candidate, &b)) {
                     best = Some(candidate);
@@ -1348,6 +1409,7 @@ mod tests {
             id_accuracy,
             id_tasks: id_accuracy.map(|_| 32),
             rollout_success: None,
+            rollout_shuffled_success: None,
         };
         let by_id = ModelSelection::Identification;
         assert!(by_id.prefers(&m(0.5, Some(0.8)), &m(0.1, Some(0.5))));
@@ -1368,6 +1430,7 @@ mod tests {
             id_accuracy: Some(0.9),
             id_tasks: Some(32),
             rollout_success,
+            rollout_shuffled_success: rollout_success.map(|_| 0.0),
         };
         let by = ModelSelection::Rollouts;
         assert!(by.prefers(&m(0.5, Some(0.8)), &m(0.1, Some(0.5))));
@@ -1381,6 +1444,51 @@ mod tests {
         assert!(by.prefers(&m(0.1, None), &m(0.2, None)));
         // The other rules ignore it.
         assert!(!ModelSelection::Identification.prefers(&m(0.5, Some(1.0)), &m(0.1, Some(0.0))));
+    }
+
+    #[test]
+    fn the_margin_over_the_shuffled_control_selects_and_the_loss_breaks_ties() {
+        let m = |val_loss, success: Option<f64>, shuffled: Option<f64>| BestModel {
+            iteration: 0,
+            val_loss,
+            id_accuracy: None,
+            id_tasks: None,
+            rollout_success: success,
+            rollout_shuffled_success: shuffled,
+        };
+        let by = ModelSelection::RolloutMargin;
+        // Seed 1's stage 1 (fortieth session): 2/36 against 0/36 and 4/36 against 2/36 are
+        // the same margin, and the lower loss keeps the first; `rollouts` keeps the second.
+        let (two, four) = (2.0 / 36.0, 4.0 / 36.0);
+        let identifies = m(0.0485, Some(two), Some(0.0));
+        let follows_any_demo = m(0.0541, Some(four), Some(two));
+        assert!(!by.prefers(&follows_any_demo, &identifies));
+        assert!(by.prefers(&identifies, &follows_any_demo));
+        assert!(ModelSelection::Rollouts.prefers(&follows_any_demo, &identifies));
+        // A larger margin wins whatever the success and the loss.
+        assert!(by.prefers(&m(0.5, Some(0.5), Some(0.1)), &m(0.1, Some(0.3), Some(0.0))));
+        assert!(by.prefers(&m(0.5, Some(two), Some(0.0)), &m(0.1, Some(0.5), Some(0.5))));
+        assert!(!by.prefers(&m(0.1, Some(0.5), Some(0.5)), &m(0.5, Some(two), Some(0.0))));
+        // Validated in closed loop beats not validated, whatever the losses and margins.
+        assert!(by.prefers(&m(0.9, Some(0.0), Some(0.5)), &m(0.1, None, None)));
+        assert!(!by.prefers(&m(0.1, None, None), &m(0.9, Some(0.0), Some(0.5))));
+        assert!(by.prefers(&m(0.1, None, None), &m(0.2, None, None)));
+        // A checkpoint written before the shuffled rate was kept: its success still counts.
+        assert!(by.prefers(&m(0.5, Some(0.2), Some(0.0)), &m(0.1, Some(0.1), None)));
+        assert!(!by.prefers(&m(0.1, Some(0.1), None), &m(0.5, Some(0.2), None)));
+        // The name in a config.
+        let read = |text: &str| daml_core::parse_toml_config::<TrainConfig>(text, "t.toml");
+        let parsed =
+            read("select_by = \"rollout_margin\"\nrollouts = { every = 250 }\nval_every = 250\n")
+                .unwrap();
+        assert_eq!(parsed.select_by, by);
+        parsed.validate().unwrap();
+        let without = read("select_by = \"rollout_margin\"\n").unwrap();
+        let e = without.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("\"rollout_margin\"") && e.contains("rollouts.every"),
+            "{e}"
+        );
     }
 
     #[test]

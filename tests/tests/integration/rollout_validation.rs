@@ -1,8 +1,9 @@
 //! Closed-loop validation during meta-training (`TrainConfig::rollouts`) on a tiny pushing
 //! run: the rollouts run at the iterations they are due, over every validation object and
-//! trial, and `select_by = "rollouts"` keeps the model with the best closed-loop success.
+//! trial, `select_by = "rollouts"` keeps the model with the best closed-loop success and
+//! `select_by = "rollout_margin"` the one with the best success above its shuffled control.
 
-use daml_pipeline::{read_checkpoint, MetricRecord, TrainConfig};
+use daml_pipeline::{read_checkpoint, BestModel, MetricRecord, RolloutScore, TrainConfig};
 use table1::{RunOptions, Table1Config, PRESETS};
 
 /// The smoke preset's pushing DAML temporal cell, with `extra` added to its `[train]` table.
@@ -22,11 +23,12 @@ fn smoke_pushing(extra: &str) -> Table1Config {
     config
 }
 
-#[test]
-fn rollouts_are_validated_when_due_and_select_the_model() {
+/// Trains the tiny pushing cell with closed-loop validation and model selection `rule`;
+/// returns the closed-loop scores by iteration and the selected model.
+fn select_with(rule: &str) -> (Vec<(u64, RolloutScore)>, BestModel) {
     let (tasks, trials) = (2usize, 1u32);
     let config = smoke_pushing(&format!(
-        "select_by = \"rollouts\"\nrollouts = {{ every = 4, trials = {trials}, max_tasks = {tasks} }}\n"
+        "select_by = \"{rule}\"\nrollouts = {{ every = 4, trials = {trials}, max_tasks = {tasks} }}\n"
     ));
     let out = tempfile::tempdir().unwrap();
     let table = table1::run(
@@ -56,25 +58,57 @@ fn rollouts_are_validated_when_due_and_select_the_model() {
         [(0, false), (2, false), (4, true), (5, true)],
         "{records:?}"
     );
-    let scores: Vec<(u64, f64)> = records
+    let scores: Vec<(u64, RolloutScore)> = records
         .iter()
-        .filter_map(|r| r.rollouts.map(|s| (r.iteration, s, r.meta_loss)))
-        .map(|(it, s, _)| {
+        .filter_map(|r| r.rollouts.map(|s| (r.iteration, s)))
+        .inspect(|(_, s)| {
             assert_eq!(s.episodes, tasks * trials as usize, "{s:?}");
             for rate in [s.success_rate, s.shuffled_success_rate] {
                 assert!((0.0..=1.0).contains(&rate), "{s:?}");
             }
-            (it, s.success_rate)
         })
         .collect();
-    // The selected model was validated in closed loop and scored the best there.
     let best = read_checkpoint(&run.join("best.json")).unwrap();
     let selected = best.best.unwrap();
-    let top = scores.iter().map(|s| s.1).fold(f64::MIN, f64::max);
-    assert_eq!(selected.rollout_success, Some(top), "{scores:?}");
-    assert!(scores.contains(&(selected.iteration, top)), "{scores:?}");
     assert_eq!(best.iteration, selected.iteration);
     assert!(run.join("identification_curve.png").exists());
+    (scores, selected)
+}
+
+/// The selected model's closed-loop score, as validation logged it.
+fn score_of(scores: &[(u64, RolloutScore)], selected: &BestModel) -> RolloutScore {
+    let found = scores.iter().find(|(it, _)| *it == selected.iteration);
+    found
+        .unwrap_or_else(|| panic!("{selected:?} not validated in closed loop: {scores:?}"))
+        .1
+}
+
+#[test]
+fn rollouts_are_validated_when_due_and_select_the_model() {
+    let (scores, selected) = select_with("rollouts");
+    // The selected model was validated in closed loop and scored the best there.
+    let top = scores
+        .iter()
+        .map(|s| s.1.success_rate)
+        .fold(f64::MIN, f64::max);
+    assert_eq!(selected.rollout_success, Some(top), "{scores:?}");
+    assert_eq!(score_of(&scores, &selected).success_rate, top, "{scores:?}");
+}
+
+#[test]
+fn the_rollout_margin_selects_the_best_success_above_the_shuffled_control() {
+    let (scores, selected) = select_with("rollout_margin");
+    let margin = |s: &RolloutScore| s.success_rate - s.shuffled_success_rate;
+    let top = scores.iter().map(|s| margin(&s.1)).fold(f64::MIN, f64::max);
+    let score = score_of(&scores, &selected);
+    assert_eq!(margin(&score), top, "{scores:?}");
+    // Both rates are kept with the selected model.
+    assert_eq!(selected.rollout_success, Some(score.success_rate));
+    assert_eq!(
+        selected.rollout_shuffled_success,
+        Some(score.shuffled_success_rate)
+    );
+    assert_eq!(selected.rollout_margin(), Some(top));
 }
 
 #[test]
