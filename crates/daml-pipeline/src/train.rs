@@ -187,9 +187,10 @@ impl TrainConfig {
         }
         self.rollouts.validate(self.val_every)?;
         if self.select_by.needs_rollouts() && self.rollouts.every == 0 {
+            // The rule as a config names it (serde's snake_case, quoted).
+            let rule = serde_json::to_string(&self.select_by).unwrap_or_default();
             return Err(PipelineError::Config(format!(
-                "select_by = {:?} needs closed-loop validation: set rollouts.every",
-                self.select_by.name()
+                "select_by = {rule} needs closed-loop validation: set rollouts.every"
             )));
         }
         if self.learner == DAML {
@@ -435,10 +436,16 @@ impl BestModel {
     }
 }
 
-/// Orders two measured rates, `None` where they are equal up to rounding (rates are
+/// Orders two rates where either may be unmeasured: a measured one beats an unmeasured
+/// one; `None` where neither was measured or they are equal up to rounding (rates are
 /// counts over the same number of episodes, so a difference below 1e-9 is a tie).
-fn strictly(candidate: f64, best: f64) -> Option<bool> {
-    ((candidate - best).abs() > 1e-9).then_some(candidate > best)
+fn measured_first(candidate: Option<f64>, best: Option<f64>) -> Option<bool> {
+    match (candidate, best) {
+        (Some(c), Some(b)) => ((c - b).abs() > 1e-9).then_some(c > b),
+        (Some(_), None) => Some(true),
+        (None, Some(_)) => Some(false),
+        (None, None) => None,
+    }
 }
 
 /// How the model kept in `best.json` is chosen among the validated ones.
@@ -473,12 +480,7 @@ impl ModelSelection {
     /// Whether `candidate` should replace `best`.
     pub fn prefers(self, candidate: &BestModel, best: &BestModel) -> bool {
         let by_loss = candidate.val_loss < best.val_loss;
-        let by_success = || match (candidate.rollout_success, best.rollout_success) {
-            (Some(c), Some(b)) => strictly(c, b),
-            (Some(_), None) => Some(true),
-            (None, Some(_)) => Some(false),
-            (None, None) => None,
-        };
+        let by_success = || measured_first(candidate.rollout_success, best.rollout_success);
         match self {
             ModelSelection::Loss => by_loss,
             ModelSelection::Identification => match (
@@ -490,29 +492,11 @@ impl ModelSelection {
             },
             ModelSelection::Rollouts => by_success().unwrap_or(by_loss),
             ModelSelection::RolloutMargin => {
-                let by_margin = match (candidate.rollout_margin(), best.rollout_margin()) {
-                    (Some(c), Some(b)) => strictly(c, b),
-                    (Some(_), None) => Some(true),
-                    (None, Some(_)) => Some(false),
-                    (None, None) => None,
-                };
-                let measured = |m: &BestModel| m.rollout_margin().is_some();
-                match by_margin {
-                    Some(better) => better,
-                    None if measured(candidate) || measured(best) => by_loss,
-                    None => by_success().unwrap_or(by_loss),
+                match (candidate.rollout_margin(), best.rollout_margin()) {
+                    (None, None) => by_success().unwrap_or(by_loss),
+                    (c, b) => measured_first(c, b).unwrap_or(by_loss),
                 }
             }
-        }
-    }
-
-    /// The rule's name in a config (`select_by`).
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelSelection::Loss => "loss",
-            ModelSelection::Identification => "identification",
-            ModelSelection::Rollouts => "rollouts",
-            ModelSelection::RolloutMargin => "rollout_margin",
         }
     }
 
